@@ -1,0 +1,78 @@
+# gib-reference: two commands on a fresh machine
+#   make reproduce   create .venv, install, run 01 -> 06, print the result table
+#   make test        create .venv, install, run the test suite
+# Targets are files: a rerun skips what is done; `make -j2 reproduce` trains policies in parallel.
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+export MUJOCO_GL ?= egl
+export MPLBACKEND ?= Agg
+
+SEEDS    ?= 0
+METHODS  ?= all oracle bed lof deminf gib
+RHO      ?= 40
+EPISODES ?= 50
+RHOS     ?= 0 10 20 30 40 50 60
+
+.PHONY: reproduce test venv rho-sweep clean
+.DEFAULT_GOAL := reproduce
+
+venv: $(VENV)/.installed
+$(VENV)/.installed: requirements.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q -r requirements.txt
+	touch $@
+
+test: $(VENV)/.installed
+	$(PY) -m pytest -q tests
+
+# ---- the pipeline ---------------------------------------------------------
+data/demos.hdf5: | $(VENV)/.installed
+	$(PY) 01_collect.py --n-expert 40 --n-lay 30 --seed 0 --obs lowdim --out $@
+
+data/bed.npz: data/demos.hdf5
+	$(PY) 02_bed.py --data $< --out $@ --seed 0
+
+data/segments.npz: data/demos.hdf5
+	$(PY) 03_segment.py --data $< --out $@ --source heuristic
+
+data/mask_%.npz: data/demos.hdf5 data/bed.npz data/segments.npz
+	$(PY) 04_score.py --method $* --rho $(RHO) --data data/demos.hdf5 --bed data/bed.npz \
+	    --segments data/segments.npz --out $@
+
+# runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
+define POLICY_RULES
+runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5
+	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask data/mask_$(1).npz --seed $(2) --out $$@
+results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt
+	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+endef
+$(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(eval $(call POLICY_RULES,$(m),$(s)))))
+
+EVALS := $(foreach m,$(METHODS),$(foreach s,$(SEEDS),results/eval_$(m)_s$(s).json))
+
+results/table.md: $(EVALS)
+	$(PY) 06_eval.py --summarize results/
+
+reproduce: results/table.md
+	@cat results/table.md
+
+# ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
+define RHO_RULES
+data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz
+	$(PY) 04_score.py --method gib --rho $(1) --out $$@
+runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz
+	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --out $$@
+results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt
+	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+endef
+$(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
+
+RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),results/rho/eval_gib_rho$(r)_s$(s).json))
+
+rho-sweep: $(RHO_EVALS)
+	$(PY) 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
+
+clean:
+	rm -rf data runs results
