@@ -20,6 +20,9 @@ from pathlib import Path
 import numpy as np
 
 SUBTASK_NAMES = ["pick", "place", "close"]
+# The low-dim observation keys (robomimic names), in the order stages concatenate them.
+LOWDIM_KEYS = ["robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robot0_joint_pos", "object"]
+IMAGE_KEYS = ["agentview_image", "robot0_eye_in_hand_image"]
 
 
 class UserError(Exception):
