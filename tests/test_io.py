@@ -1,0 +1,83 @@
+"""gib.io: atomic artifacts, one-line errors, the HDF5 reader."""
+import argparse
+import os
+
+import numpy as np
+import pytest
+
+from gib import io
+
+
+def test_atomic_write_keeps_old_file_on_crash(tmp_path):
+    p = tmp_path / "a.npz"
+    io.save_npz(p, x=np.arange(3))
+    with pytest.raises(RuntimeError):
+        with io.atomic_path(p) as tmp:
+            tmp.write_bytes(b"half a file")
+            raise RuntimeError("crash mid-write")
+    assert np.array_equal(np.load(p)["x"], np.arange(3))
+    assert sorted(os.listdir(tmp_path)) == ["a.npz"], "temporary file left behind"
+
+
+def test_load_npz_errors_name_file_and_fix(tmp_path):
+    with pytest.raises(io.UserError, match=r"bed\.npz not found: run 02_bed\.py first"):
+        io.load_npz(tmp_path / "bed.npz", "02_bed.py")
+    io.save_npz(tmp_path / "bed.npz", w=np.ones(2))
+    with pytest.raises(io.UserError, match=r"lacks keys \['z'\]"):
+        io.load_npz(tmp_path / "bed.npz", "02_bed.py", keys=["w", "z"])
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(io.UserError, match="not a readable"):
+        io.load_npz(tmp_path / "junk.npz", "02_bed.py")
+
+
+def test_run_cli_prints_one_line_and_exits_2(capsys):
+    def main(args):
+        raise io.UserError("data/x.npz not found: run 02_bed.py first")
+
+    with pytest.raises(SystemExit) as e:
+        io.run_cli(main, argparse.ArgumentParser(prog="t"), [])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("error: data/x.npz not found: run 02_bed.py first")
+    assert len(err.splitlines()) == 1
+
+
+def test_check_writable_rejects_folder_and_readonly(tmp_path):
+    with pytest.raises(io.UserError, match="is a folder"):
+        io.check_writable(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):  # root ignores permission bits
+            pytest.skip("running as root: permission bits are not enforced")
+        with pytest.raises(io.UserError, match="not writable"):
+            io.check_writable(ro / "out.npz")
+    finally:
+        ro.chmod(0o700)
+
+
+def test_load_demos_round_trip(synth_h5):
+    from synthetic import write_synthetic_demos
+
+    written = write_synthetic_demos(synth_h5, n_good=3, bad_specs=((1,),), seed=3)
+    D = io.load_demos(synth_h5)
+    assert D["demo_names"] == ["demo_0", "demo_1", "demo_2", "demo_3"]
+    assert D["subtask_names"] == ["pick", "place", "close"]
+    for w, d in zip(written, D["demos"]):
+        assert np.array_equal(d["actions"], w["actions"])
+        assert np.array_equal(d["obs"]["robot0_eef_pos"], w["obs"]["robot0_eef_pos"])
+        assert d["operator"] == w["operator"]
+        assert list(d["gt_subtask_good"]) == list(w["good"])
+    assert list(D["demos"][3]["gt_subtask_good"]) == [1, 0, 1]
+    with pytest.raises(io.UserError, match="lacks"):
+        io.load_demos(synth_h5, obs_keys=["no_such_key"])
+
+
+def test_demo_names_sort_numerically():
+    names = ["demo_10", "demo_2", "demo_1"]
+    assert sorted(names, key=io.demo_sort_key) == ["demo_1", "demo_2", "demo_10"]
+
+
+def test_episode_ends():
+    assert io.episode_ends([3, 0, 2]).tolist() == [3, 3, 5]
