@@ -1,0 +1,333 @@
+"""Stage 03: split every demonstration into its k subtasks (pick, place, close).
+
+Paper: section "Identifying Good Subtasks in Demonstrations", paragraph
+"Subtask segmentation". GiB scores subtasks, so each trajectory tau_i is cut into
+k segments tau_i^j. The paper uses MimicGen's subtask annotations in simulation
+and, on the real robot, "a heuristic-based script to segment demonstrations into
+subtasks directly from low-level trajectory data (end-effector poses and gripper
+states). The script detects cues such as gripper opening or the end-effector
+exceeding a height threshold". Both are here:
+
+  --source heuristic (default)  low-level cues only, usable on any robomimic dataset:
+      pick  ends at the first step the gripper is closed on something
+            (fingers neither open nor shut empty) and the end effector has
+            risen --lift metres above the height where it closed;
+      place ends at the last release (held -> not held) after that;
+      close is the rest of the demo.
+  --source env                  the simulator's subtask signals stored in the HDF5
+      (datagen_info/subtask_term_signals, as MimicGen gives them): subtask j ends
+      one step after its signal first turns 1 (searching from the end of j-1).
+
+Every step of a demo belongs to exactly one subtask: the segments tile [0, T).
+A subtask that is never reached (an incomplete demo) has start == end == T; the
+tail of an incomplete demo belongs to the subtask being attempted.
+
+When the HDF5 has the env signals, the heuristic boundaries are compared with
+them (mean absolute error in steps, per subtask and per error kind), printed and
+drawn in figures/segments.png. The paper's Limitations warn that retries break a
+heuristic segmenter; the per-error-kind table measures where it does.
+
+Reads:  data/demos.hdf5 (01_collect.py)
+Writes: data/segments.npz  demo_names (N,) str, bounds (N, k, 2) int64 [start, end),
+                           k (int), subtask_names (k,) str
+        figures/segments.png
+
+Example:
+    python 03_segment.py --data data/demos.hdf5 --out data/segments.npz --source heuristic
+"""
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+
+import numpy as np
+
+from gib.io import UserError, check_writable, load_demos, run_cli, save_figure, save_npz
+
+MADE_BY = "01_collect.py"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description="Stage 03: segment each demo into subtasks [start, end) (GiB, 'Subtask segmentation').",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
+    p.add_argument("--out", default="data/segments.npz", help="output segments artifact")
+    p.add_argument("--source", default="heuristic", choices=["heuristic", "env"],
+                   help="heuristic: gripper and end-effector-height cues only; env: the HDF5's subtask signals")
+    p.add_argument("--lift", type=float, default=0.03,
+                   help="heuristic: metres the end effector must rise, gripper closed on the object, to end 'pick'")
+    p.add_argument("--open-frac", type=float, default=0.8,
+                   help="heuristic: the gripper counts as closed below this fraction of its open width")
+    p.add_argument("--empty-width", type=float, default=-1.0,
+                   help="heuristic: finger opening (m) below which the gripper is shut on nothing; "
+                        "-1 = estimate from the data (see Deviation in the code)")
+    p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip)")
+    return p
+
+
+# ----------------------------------------------------------------------------
+# segmentation from the environment's subtask signals (MimicGen style)
+# ----------------------------------------------------------------------------
+def env_bounds(signals: dict, subtask_names, T: int) -> np.ndarray:
+    """bounds (k, 2): subtask j is [end_{j-1}, first t >= end_{j-1} with signal_j[t] == 1, plus 1).
+
+    The last subtask always runs to T (what follows its completion is still its
+    data); a subtask whose signal never fires takes the rest of the demo, and
+    the ones after it are absent (start == end == T).
+    """
+    k = len(subtask_names)
+    bounds = np.full((k, 2), T, dtype=np.int64)
+    start = 0
+    for j, name in enumerate(subtask_names):
+        if start >= T:
+            break
+        s = np.asarray(signals[name]).reshape(-1)[:T]
+        fired = np.flatnonzero(s[start:] > 0)
+        end = T if (len(fired) == 0 or j == k - 1) else start + int(fired[0]) + 1
+        bounds[j] = (start, end)
+        start = end
+    return bounds
+
+
+# ----------------------------------------------------------------------------
+# the heuristic script: low-level cues only
+# ----------------------------------------------------------------------------
+def gripper_width(gripper_qpos: np.ndarray) -> np.ndarray:
+    """Finger opening (m): the sum of the absolute finger joint positions."""
+    q = np.asarray(gripper_qpos, dtype=np.float64)
+    return np.abs(q).sum(axis=1) if q.ndim == 2 else np.abs(q)
+
+
+def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3) -> np.ndarray:
+    """bounds (k, 2) from the end-effector height and the gripper opening only.
+
+    held[t]  = the gripper is closed (width < open_width) but not shut on nothing
+               (width > empty_width): it holds the object.
+    pick     ends at the first t where held and z[t] >= z(at the closing) + lift.
+    place    ends one step after the LAST held -> not-held transition after pick
+             (a drop and re-pick, or a regrasp, therefore stays inside 'place').
+    close    is the rest.
+    Written for the k = 3 drawer task; other tasks need their own cues.
+    """
+    if k != 3:
+        raise UserError(f"the heuristic segmenter is written for the 3-subtask drawer task, not k={k}: "
+                        "use --source env")
+    T = len(width)
+    z = np.asarray(eef_pos, dtype=np.float64)[:, 2]
+    held = (width < open_width) & (width > empty_width)
+    bounds = np.full((k, 2), T, dtype=np.int64)
+
+    # pick: closed on the object, then lifted by `lift` above the closing height
+    pick_end = T
+    z_close = None
+    for t in range(T):
+        if held[t] and (t == 0 or not held[t - 1]):
+            z_close = z[t]                   # the gripper just closed on something
+        if not held[t]:
+            z_close = None
+        if z_close is not None and z[t] >= z_close + lift:
+            pick_end = t + 1
+            break
+    bounds[0] = (0, pick_end)
+    if pick_end >= T:
+        return bounds
+
+    # place: the last release after pick
+    released = np.flatnonzero(held[pick_end - 1:-1] & ~held[pick_end:]) + pick_end  # first not-held steps
+    place_end = int(released[-1]) + 1 if len(released) else T
+    bounds[1] = (pick_end, place_end)
+    if place_end >= T:
+        return bounds
+    bounds[2] = (place_end, T)
+    return bounds
+
+
+def estimate_widths(widths, open_frac, empty_width):
+    """open_width and empty_width for the whole dataset (one gripper, one object)."""
+    allw = np.concatenate(widths)
+    open_width = open_frac * float(np.percentile(allw, 99))
+    if empty_width < 0:
+        # Deviation: the paper gives no thresholds. "Shut on nothing" is taken as
+        # within 10% of the full opening range above the narrowest opening seen,
+        # and only when that narrowest opening is clearly below the common
+        # closed-on-object width (else no step counts as shut empty).
+        lo = float(np.percentile(allw, 0.5))
+        closed = allw[allw < open_width]
+        typical_closed = float(np.median(closed)) if len(closed) else lo
+        full = float(np.percentile(allw, 99))
+        empty_width = lo + 0.1 * (full - lo) if typical_closed - lo > 0.2 * (full - lo) else -np.inf
+    return open_width, empty_width
+
+
+# ----------------------------------------------------------------------------
+# comparison with the env signals
+# ----------------------------------------------------------------------------
+def compare(hb: np.ndarray, eb: np.ndarray):
+    """Per subtask: |start error|, |end error| (steps) where both sources have it present; IoU."""
+    N, k, _ = hb.shape
+    out = []
+    for j in range(k):
+        both = (hb[:, j, 1] > hb[:, j, 0]) & (eb[:, j, 1] > eb[:, j, 0])
+        ds = np.abs(hb[both, j, 0] - eb[both, j, 0])
+        de = np.abs(hb[both, j, 1] - eb[both, j, 1])
+        inter = np.clip(np.minimum(hb[both, j, 1], eb[both, j, 1]) - np.maximum(hb[both, j, 0], eb[both, j, 0]), 0, None)
+        union = np.maximum(hb[both, j, 1], eb[both, j, 1]) - np.minimum(hb[both, j, 0], eb[both, j, 0])
+        only_one = int(np.sum((hb[:, j, 1] > hb[:, j, 0]) != (eb[:, j, 1] > eb[:, j, 0])))
+        out.append(dict(n=int(both.sum()), mae_start=float(ds.mean()) if both.any() else float("nan"),
+                        mae_end=float(de.mean()) if both.any() else float("nan"),
+                        iou=float((inter / np.maximum(union, 1)).mean()) if both.any() else float("nan"),
+                        presence_mismatch=only_one))
+    return out
+
+
+def demo_groups(demos):
+    """Each demo's groups for the per-error-kind table: 'expert', or each error kind it contains."""
+    groups = []
+    for d in demos:
+        kinds = sorted({e for e in (d["gt_errors"] or []) if e})
+        if d["operator"] == "expert" or not kinds:
+            groups.append([d["operator"] or "unlabelled"])
+        else:
+            groups.append(kinds)
+    return groups
+
+
+def boundary_error_by_group(hb, eb, groups):
+    """Mean |heuristic - env| over the k-1 inner boundaries (ends of pick and place), by demo group."""
+    N, k, _ = hb.shape
+    err = np.abs(hb[:, :k - 1, 1] - eb[:, :k - 1, 1]).astype(float)   # (N, k-1)
+    by = defaultdict(list)
+    for i, gs in enumerate(groups):
+        for g in gs:
+            by[g].append(i)
+    return {g: dict(n=len(ix), mae=err[ix].mean(axis=0).tolist(), worst=float(err[ix].max())) for g, ix in by.items()}
+
+
+def plot_segments(path, names, demos, hb, eb, widths, subtask_names, stats, by_group):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    k = len(subtask_names)
+    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
+    err = np.abs(hb[:, :k - 1, 1] - eb[:, :k - 1, 1]).sum(axis=1)
+    expert_ix = [i for i, d in enumerate(demos) if d["operator"] == "expert"]
+    ex = expert_ix[0] if expert_ix else 0
+    others = [i for i in range(len(demos)) if i != ex] or [ex]
+    worst = others[int(np.argmax(err[others]))]
+    fig = plt.figure(figsize=(13, 8.5))
+    gs = fig.add_gridspec(2, 2, height_ratios=[1, 1])
+    for col, (i, label) in enumerate([(ex, "an expert demo"), (worst, "the demo the heuristic gets most wrong")]):
+        ax = fig.add_subplot(gs[0, col])
+        z = demos[i]["obs"]["robot0_eef_pos"][:, 2]
+        t = np.arange(len(z))
+        for j in range(k):
+            s, e = eb[i, j]
+            if e > s:
+                ax.axvspan(s, e, color=colors[j], alpha=0.15, label=f"env: {subtask_names[j]}")
+        ax.plot(t, z, "k-", lw=1.2, label="end-effector z (m)")
+        ax2 = ax.twinx()
+        ax2.plot(t, widths[i], color="tab:red", lw=1.0, alpha=0.8, label="gripper opening (m)")
+        ax2.set_ylabel("gripper opening (m)", color="tab:red")
+        for j in range(k - 1):
+            if hb[i, j, 1] < len(z):
+                ax.axvline(hb[i, j, 1], color="k", ls="--", lw=1.2,
+                           label="heuristic boundary" if j == 0 else None)
+        errs = ", ".join(e for e in (demos[i]["gt_errors"] or []) if e) or "none"
+        ax.set_title(f"{names[i]} ({label})\noperator={demos[i]['operator']}, errors: {errs}", fontsize=9)
+        ax.set_xlabel("step")
+        ax.set_ylabel("end-effector z (m)")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper right")
+
+    ax = fig.add_subplot(gs[1, 0])
+    x = np.arange(k)
+    ax.bar(x - 0.2, [s["mae_start"] for s in stats], 0.4, label="start boundary")
+    ax.bar(x + 0.2, [s["mae_end"] for s in stats], 0.4, label="end boundary")
+    ax.set_xticks(x, [f"{n}\n(IoU {s['iou']:.2f}, n={s['n']})" for n, s in zip(subtask_names, stats)])
+    ax.set_ylabel("mean |heuristic - env| (steps)")
+    ax.set_title("Heuristic vs env-signal boundaries, per subtask")
+    ax.legend(fontsize=8)
+
+    ax = fig.add_subplot(gs[1, 1])
+    groups = sorted(by_group, key=lambda g: (g != "expert", g))
+    y = np.arange(len(groups))
+    for j in range(k - 1):
+        ax.barh(y + (j - 0.5) * 0.4, [by_group[g]["mae"][j] for g in groups], 0.4,
+                color=colors[j], label=f"end of {subtask_names[j]}")
+    ax.set_yticks(y, [f"{g} (n={by_group[g]['n']})" for g in groups], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("mean |heuristic - env| (steps)")
+    ax.set_title("Boundary error by error kind (retries are the paper's Limitation)")
+    ax.legend(fontsize=8)
+    fig.suptitle("Stage 03: subtask segmentation from gripper and end-effector-height cues", fontsize=12)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+# ----------------------------------------------------------------------------
+def main(args):
+    if args.lift <= 0:
+        raise UserError(f"--lift {args.lift} must be positive (metres)")
+    if not 0 < args.open_frac < 1:
+        raise UserError(f"--open-frac {args.open_frac} must be in (0, 1)")
+    check_writable(args.out)
+    if args.figure:
+        check_writable(args.figure)
+    D = load_demos(args.data, obs_keys=["robot0_eef_pos", "robot0_gripper_qpos"], made_by=MADE_BY)
+    names, demos, subtask_names = D["demo_names"], D["demos"], list(D["subtask_names"])
+    k, N = len(subtask_names), len(names)
+    T = [len(d["actions"]) for d in demos]
+    have_signals = all(all(s in d["signals"] for s in subtask_names) for d in demos)
+    if args.source == "env" and not have_signals:
+        raise UserError(f"{args.data} has no datagen_info/subtask_term_signals for {subtask_names}: "
+                        "use --source heuristic")
+
+    widths = [gripper_width(d["obs"]["robot0_gripper_qpos"]) for d in demos]
+    open_width, empty_width = estimate_widths(widths, args.open_frac, args.empty_width)
+    hb = np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k)
+                   for d, w in zip(demos, widths)]) if k == 3 else None
+    eb = np.stack([env_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
+    bounds = hb if args.source == "heuristic" else eb
+    if bounds is None:
+        raise UserError(f"the heuristic segmenter is written for the 3-subtask drawer task, not k={k}: "
+                        "use --source env")
+
+    # every step in exactly one subtask: the segments tile [0, T)
+    for i in range(N):
+        assert bounds[i, 0, 0] == 0 and bounds[i, -1, 1] == T[i] and np.all(bounds[i, 1:, 0] == bounds[i, :-1, 1])
+
+    present = bounds[:, :, 1] > bounds[:, :, 0]
+    print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}; "
+          f"gripper open >= {open_width:.4f} m, shut-empty <= {empty_width:.4f} m")
+    print("subtasks present: " + ", ".join(f"{n} {int(present[:, j].sum())}/{N}" for j, n in enumerate(subtask_names)))
+    if hb is not None and eb is not None:
+        stats = compare(hb, eb)
+        print("\nheuristic vs env signals (steps; demos where both have the subtask):")
+        print(f"  {'subtask':<8} {'n':>4} {'MAE start':>10} {'MAE end':>9} {'IoU':>6} {'presence differs':>17}")
+        for n, s in zip(subtask_names, stats):
+            print(f"  {n:<8} {s['n']:>4} {s['mae_start']:>10.2f} {s['mae_end']:>9.2f} {s['iou']:>6.3f} "
+                  f"{s['presence_mismatch']:>17}")
+        groups = demo_groups(demos)
+        by_group = boundary_error_by_group(hb, eb, groups)
+        print("\nboundary error by demo kind (mean |heuristic - env| of each inner boundary, steps):")
+        print(f"  {'kind':<24} {'n':>3} " + " ".join(f"{'end ' + n:>11}" for n in subtask_names[:-1]) + f" {'worst':>6}")
+        for g in sorted(by_group, key=lambda g: (g != "expert", g)):
+            b = by_group[g]
+            print(f"  {g:<24} {b['n']:>3} " + " ".join(f"{m:>11.2f}" for m in b["mae"]) + f" {b['worst']:>6.0f}")
+        if args.figure:
+            plot_segments(args.figure, names, demos, hb, eb, widths, subtask_names, stats, by_group)
+            print(f"wrote {args.figure}")
+    elif args.figure:
+        print("no env signals in the HDF5: nothing to compare the heuristic with, no figure")
+
+    save_npz(args.out, demo_names=np.array(names, dtype=str), bounds=bounds.astype(np.int64),
+             k=np.int64(k), subtask_names=np.array(subtask_names, dtype=str))
+    print(f"wrote {args.out}: bounds {bounds.shape}")
+    return bounds
+
+
+if __name__ == "__main__":
+    run_cli(main, build_parser())

@@ -1,0 +1,117 @@
+"""The paper's data-filtering baselines, scored the way 04_score.py needs them.
+
+They live here so that 04_score.py reads like GiB's own section (Eq. 4-6, Eq. 2).
+
+- LOF (Breunig et al. 2000): scikit-learn's LocalOutlierFactor over one fixed-size
+  feature per subtask.
+- DemInf (Hejna et al. 2025, "Robot Data Curation with Mutual Information
+  Estimators"): a VAE embeds states, another embeds action chunks; the
+  Kraskov-Stoegbauer-Grassberger (KSG) estimator gives every sample's
+  contribution to the mutual information I(state; action chunk); a demo's
+  quality is the mean over its samples (low = the actions are poorly predicted
+  by the state = inconsistent demonstrator).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import digamma
+
+
+# ----------------------------------------------------------------------------
+# LOF
+# ----------------------------------------------------------------------------
+def lof_scores(features: np.ndarray, n_neighbors: int = 20) -> np.ndarray:
+    """Outlier score per row (higher = more outlying): -negative_outlier_factor_.
+
+    Inliers score about 1. Needs at least 2 rows; n_neighbors is capped at n-1.
+    """
+    from sklearn.neighbors import LocalOutlierFactor
+
+    n = len(features)
+    if n < 2:
+        return np.ones(n)
+    lof = LocalOutlierFactor(n_neighbors=min(n_neighbors, n - 1))
+    lof.fit(features)
+    return -lof.negative_outlier_factor_
+
+
+# ----------------------------------------------------------------------------
+# DemInf: VAE embeddings + KSG mutual information per sample
+# ----------------------------------------------------------------------------
+def action_chunks(actions: np.ndarray, H: int) -> np.ndarray:
+    """(T, H*A): row t is a_t .. a_{t+H-1}, the last action repeated past the end of the demo."""
+    T = len(actions)
+    idx = np.minimum(np.arange(T)[:, None] + np.arange(H)[None, :], T - 1)
+    return actions[idx].reshape(T, -1)
+
+
+def train_vae_embed(x: np.ndarray, latent_dim: int = 8, steps: int = 1500, batch: int = 256,
+                    lr: float = 1e-3, kl_weight: float = 1e-3, seed: int = 0) -> np.ndarray:
+    """Fit a small MLP VAE on standardised x and return the posterior means (T, latent_dim)."""
+    import torch
+    from torch import nn
+
+    g = torch.Generator().manual_seed(seed)
+    torch.manual_seed(seed)
+    x = np.asarray(x, dtype=np.float32)
+    mean, std = x.mean(0), x.std(0) + 1e-6
+    X = torch.from_numpy((x - mean) / std)
+    D = X.shape[1]
+    enc = nn.Sequential(nn.Linear(D, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 2 * latent_dim))
+    dec = nn.Sequential(nn.Linear(latent_dim, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, D))
+    opt = torch.optim.Adam(list(enc.parameters()) + list(dec.parameters()), lr=lr)
+    for _ in range(steps):
+        xb = X[torch.randint(0, len(X), (min(batch, len(X)),), generator=g)]
+        mu, logvar = enc(xb).chunk(2, dim=1)
+        zb = mu + torch.randn(mu.shape, generator=g) * torch.exp(0.5 * logvar)
+        recon = ((dec(zb) - xb) ** 2).sum(1).mean()
+        kl = (-0.5 * (1 + logvar - mu ** 2 - logvar.exp()).sum(1)).mean()
+        loss = recon + kl_weight * kl
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    with torch.no_grad():
+        mu, _ = enc(X).chunk(2, dim=1)
+    return mu.numpy().astype(np.float64)
+
+
+def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, k: int = 5, seed: int = 0) -> np.ndarray:
+    """KSG estimator (Kraskov et al. 2004, algorithm 1), each sample's term.
+
+    I_i = psi(k) + psi(N) - psi(n_x,i + 1) - psi(n_y,i + 1), with eps_i the max-norm
+    distance from sample i to its k-th neighbour in the joint space (x, y) and
+    n_x,i, n_y,i the numbers of other samples strictly closer than eps_i in x alone
+    and in y alone. mean(I_i) is the KSG estimate of I(X; Y) in nats.
+    A tiny jitter (1e-8 of each column's spread) breaks exact ties.
+    """
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    x = np.asarray(x, np.float64).reshape(len(x), -1)
+    y = np.asarray(y, np.float64).reshape(len(y), -1)
+    x = x + rng.normal(0, 1e-8, x.shape) * (x.std(0) + 1e-12)
+    y = y + rng.normal(0, 1e-8, y.shape) * (y.std(0) + 1e-12)
+    N = len(x)
+    xy = np.concatenate([x, y], axis=1)
+    eps = cKDTree(xy).query(xy, k=k + 1, p=np.inf)[0][:, -1]
+    r = np.nextafter(eps, 0)  # strictly closer than eps
+    nx = cKDTree(x).query_ball_point(x, r, p=np.inf, return_length=True) - 1
+    ny = cKDTree(y).query_ball_point(y, r, p=np.inf, return_length=True) - 1
+    return digamma(k) + digamma(N) - digamma(nx + 1) - digamma(ny + 1)
+
+
+def deminf_demo_scores(states: list, actions: list, H: int = 8, latent_dim: int = 8, k: int = 5,
+                       vae_steps: int = 1500, seed: int = 0):
+    """DemInf quality per demo (higher = better) and every sample's MI term.
+
+    states: list of (T_i, S) arrays; actions: list of (T_i, A) arrays.
+    """
+    S = np.concatenate(states).astype(np.float32)
+    A = np.concatenate([action_chunks(np.asarray(a, np.float32), H) for a in actions])
+    z_s = train_vae_embed(S, latent_dim, steps=vae_steps, seed=seed)
+    z_a = train_vae_embed(A, latent_dim, steps=vae_steps, seed=seed + 1)
+    mi = ksg_pointwise_mi(z_s, z_a, k=k, seed=seed)
+    ends = np.cumsum([len(s) for s in states])
+    starts = np.concatenate([[0], ends[:-1]])
+    demo = np.array([mi[a:b].mean() for a, b in zip(starts, ends)])
+    return demo, mi

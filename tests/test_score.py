@@ -1,0 +1,244 @@
+"""Stage 04: GiB's Eq. 4-6 and Eq. 2, the baselines' masks, detection metrics."""
+import numpy as np
+import pytest
+from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
+from scipy.stats import mannwhitneyu
+
+from gib.io import UserError, load_demos, save_npz
+
+MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "method", "rho", "scores", "step_weight"]
+
+
+@pytest.fixture
+def score(stage):
+    return stage("04_score")
+
+
+def synth_bed(h5, out, d=12, seed=0, w_binary=None):
+    """A bed.npz with the exact keys: z a fixed random smooth map of the low-dim state."""
+    D = load_demos(h5)
+    rng = np.random.default_rng(seed)
+    feats = [np.concatenate([dm["obs"]["robot0_eef_pos"], dm["obs"]["object"][:, [0, 1, 2, 7]],
+                             10 * dm["obs"]["robot0_gripper_qpos"][:, :1]], 1) for dm in D["demos"]]
+    P = rng.normal(size=(feats[0].shape[1], d))
+    z = np.concatenate([np.tanh(3 * f @ P) + rng.normal(0, 0.01, (len(f), d)) for f in feats]).astype(np.float32)
+    if w_binary is None:
+        w_binary = [1 if dm["operator"] == "expert" else 0 for dm in D["demos"]]
+    w_binary = np.asarray(w_binary, np.int8)
+    save_npz(out, demo_names=np.array(D["demo_names"]), w=(0.05 + 0.9 * w_binary).astype(np.float32),
+             w_binary=w_binary, z=z, episode_ends=np.cumsum([len(f) for f in feats]).astype(np.int64))
+    return z
+
+
+@pytest.fixture
+def pipeline(tmp_path, stage):
+    """demos.hdf5 (8 expert + 4 lay, one incomplete) -> synthetic bed.npz -> env segments.npz."""
+    from synthetic import write_synthetic_demos
+
+    h5 = tmp_path / "demos.hdf5"
+    demos = write_synthetic_demos(h5, bad_specs=((0,), (1,), (2,), (1,)), incomplete=(3,))
+    synth_bed(h5, tmp_path / "bed.npz")
+    seg = stage("03_segment")
+    seg.main(seg.build_parser().parse_args(["--data", str(h5), "--out", str(tmp_path / "seg.npz"),
+                                            "--source", "env", "--figure", ""]))
+    return dict(h5=h5, bed=tmp_path / "bed.npz", seg=tmp_path / "seg.npz", demos=demos, tmp=tmp_path)
+
+
+def run(score, p, method="gib", rho=3, *extra):
+    out = p["tmp"] / f"mask_{method}.npz"
+    args = ["--method", method, "--rho", str(rho), "--data", str(p["h5"]), "--bed", str(p["bed"]),
+            "--segments", str(p["seg"]), "--out", str(out), "--figures", "", "--deminf-steps", "40", *extra]
+    res = score.main(score.build_parser().parse_args(args))
+    return res, dict(np.load(out))
+
+
+# ---------------------------------------------------------------- Eq. 5 and 6
+def test_gaussian_and_mahalanobis_match_numpy_and_scipy(score):
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(200, 5)) @ rng.normal(size=(5, 5))
+    mu, Sigma, Sigma_inv, n_floored = score.gaussian_of_good_steps(X, cond_max=1e6)
+    assert np.allclose(mu, X.mean(0))
+    assert np.allclose(Sigma, np.cov(X.T, ddof=1))            # Eq. 5's unbiased estimator
+    assert n_floored == 0 and np.allclose(Sigma_inv, np.linalg.inv(Sigma))
+    Z = rng.normal(size=(7, 5)) * 3
+    d = score.mahalanobis(Z, mu, Sigma_inv)
+    ref = [scipy_mahalanobis(z, mu, np.linalg.inv(np.cov(X.T, ddof=1))) for z in Z]
+    assert np.allclose(d, ref)
+
+
+def test_singular_sigma_neither_crashes_nor_explodes(score):
+    rng = np.random.default_rng(1)
+    X = np.zeros((4, 10))                                      # 4 samples in 10 dims, one unit always 0
+    X[:, :3] = rng.normal(size=(4, 3))
+    mu, Sigma, Sigma_inv, n_floored = score.gaussian_of_good_steps(X, cond_max=1e6)
+    assert n_floored >= 7 and np.all(np.isfinite(Sigma_inv))
+    z = X[:1] + 1.0                                            # moves along never-varying units too
+    d = score.mahalanobis(z, mu, Sigma_inv)
+    lam_max = np.linalg.eigvalsh(Sigma).max()
+    # bounded by the floor: |z - mu| / sqrt(lam_max / cond_max)
+    assert np.isfinite(d).all() and d[0] <= np.linalg.norm(z - mu) / np.sqrt(lam_max / 1e6) + 1e-9
+    assert score.mahalanobis(mu[None], mu, Sigma_inv)[0] == pytest.approx(0.0)
+
+
+# ---------------------------------------------------------------- GiB end to end
+def test_planted_outlier_segments_rank_first(score, pipeline):
+    res, m = run(score, pipeline, "gib", rho=3)
+    demos = pipeline["demos"]
+    bad = [(i, j) for i, d in enumerate(demos) for j in range(3) if d["good"][j] == 0]
+    assert len(bad) == 4
+    s = m["scores"]
+    order = np.argsort(-np.nan_to_num(s, nan=-np.inf).reshape(-1))[:4]
+    assert sorted(divmod(int(o), 3) for o in order) == sorted(bad)
+    assert res["metrics"]["auroc"] == 1.0
+    # rho = 3 of 4 bad: the 3 removed are bad -> precision 1, recall 3/4
+    assert res["metrics"]["precision_at_rho"] == 1.0 and res["metrics"]["recall_at_rho"] == 0.75
+
+
+def test_scores_are_mean_d_and_step_weight_is_beta(score, pipeline):
+    _, m = run(score, pipeline, "gib", rho=3)
+    B = np.load(pipeline["seg"])["bounds"]
+    ends = m["episode_ends"]
+    starts = ends - B[:, -1, 1]
+    for i in range(len(B)):
+        for j in range(3):
+            a, b = starts[i] + B[i, j, 0], starts[i] + B[i, j, 1]
+            if b > a:
+                assert m["scores"][i, j] == pytest.approx(m["d"][a:b].mean(), rel=1e-5)
+                assert np.all(m["step_weight"][a:b] == m["beta"][i, j])
+    assert np.all(np.isfinite(m["d"]))                         # every step has a subtask, hence a d
+
+
+def test_gaussians_use_only_w1_demos(score, pipeline):
+    # Eq. 4: X^j only from demos with w = 1. Marking every demo w = 1 changes mu^j,
+    # so the scores of clean demos change too.
+    _, m1 = run(score, pipeline, "gib", rho=0)
+    synth_bed(pipeline["h5"], pipeline["bed"], w_binary=[1] * len(pipeline["demos"]))
+    _, m2 = run(score, pipeline, "gib", rho=0)
+    assert not np.allclose(m1["scores"][:8], m2["scores"][:8])
+
+
+def test_absent_subtasks(score, pipeline):
+    _, m = run(score, pipeline, "gib", rho=3)
+    last = len(pipeline["demos"]) - 1                           # the incomplete lay demo: pick, place only
+    assert np.isfinite(m["scores"][last, :2]).all() and np.isnan(m["scores"][last, 2])
+    assert m["beta"][last, 2] == 1                              # nothing there; beta 1 keeps Eq. 2's sum
+    N, k = m["beta"].shape
+    assert m["beta"].sum() == N * k - 3                          # Eq. 2: sum beta = N*k - rho
+    n_present = int(np.isfinite(m["scores"]).sum())
+    assert n_present == N * k - 1
+    with pytest.raises(UserError, match=f"--rho {n_present + 1} exceeds the {n_present} subtasks present"):
+        run(score, pipeline, "gib", rho=n_present + 1)
+
+
+def test_rho_zero_and_rho_all_present(score, pipeline):
+    _, m0 = run(score, pipeline, "gib", rho=0)
+    assert np.all(m0["beta"] == 1) and np.all(m0["step_weight"] == 1)
+    n_present = int(np.isfinite(m0["scores"]).sum())
+    _, mall = run(score, pipeline, "gib", rho=n_present)
+    present = np.isfinite(mall["scores"])
+    assert np.all(mall["beta"][present] == 0) and np.all(mall["step_weight"] == 0)
+    with pytest.raises(UserError, match="must be >= 0"):
+        run(score, pipeline, "gib", rho=-1)
+
+
+def test_segment_of_one_step(score, pipeline):
+    seg = dict(np.load(pipeline["seg"]))
+    b = seg["bounds"].copy()
+    b[0, 0, 1] = 1                                              # demo_0: pick is one step, place starts at 1
+    b[0, 1, 0] = 1
+    save_npz(pipeline["seg"], **{**seg, "bounds": b})
+    _, m = run(score, pipeline, "gib", rho=2)
+    assert m["scores"][0, 0] == pytest.approx(m["d"][0])
+    assert np.isfinite(m["scores"][0]).all()
+
+
+# ---------------------------------------------------------------- every method, same contract
+@pytest.mark.parametrize("method", ["all", "oracle", "oracle_subtask", "bed", "lof", "deminf", "gib"])
+def test_every_method_mask_has_same_keys_and_shapes(score, pipeline, method):
+    _, m = run(score, pipeline, method, rho=3)
+    _, ref = run(score, pipeline, "all", rho=3) if method != "all" else (None, m)
+    assert sorted(m) == MASK_KEYS
+    for key in MASK_KEYS:
+        assert m[key].shape == ref[key].shape, key
+    N = len(pipeline["demos"])
+    assert m["scores"].dtype == np.float32 and m["scores"].shape == (N, 3)
+    assert m["beta"].dtype == np.int8 and m["step_weight"].dtype == np.float32 and m["d"].dtype == np.float32
+    assert m["step_weight"].shape == m["d"].shape == (int(m["episode_ends"][-1]),)
+    assert str(m["method"]) == method and int(m["rho"]) == 3
+    assert np.isnan(m["scores"][N - 1, 2])                       # absent subtask: NaN for every method
+    assert np.isnan(m["d"]).all() == (method != "gib")
+    assert (pipeline["tmp"] / f"detect_{method}.json").exists()
+    lay = [i for i, d in enumerate(pipeline["demos"]) if d["operator"] == "lay"]
+    if method == "all":
+        assert np.all(m["beta"] == 1)
+    if method in ("oracle", "bed"):                               # synthetic bed: w = 0 exactly for lay demos
+        assert np.all(m["beta"][lay][np.isfinite(m["scores"][lay])] == 0) and np.all(m["beta"][:8] == 1)
+    if method == "oracle_subtask":
+        gt = np.stack([d["good"] for d in pipeline["demos"]])
+        assert np.array_equal(m["beta"] == 0, gt == 0)
+    if method == "lof":
+        assert int((m["beta"] == 0).sum()) == 3
+
+
+# ---------------------------------------------------------------- Eq. 2 and the baselines' removal rules
+def test_top_rho_beta_hand_example(score):
+    s = np.array([[0.1, 5.0, np.nan], [3.0, 0.2, 0.3]])
+    present = np.isfinite(s)
+    beta = score.top_rho_beta(s, present, 2)
+    assert beta.tolist() == [[1, 0, 1], [0, 1, 1]]
+
+
+def test_drop_whole_demos_about_rho(score):
+    present = np.array([[1, 1, 1], [1, 0, 0], [1, 1, 1], [1, 1, 1]], bool)
+    quality = np.array([0.5, 0.1, 0.2, 0.9])                     # drop order: demo 1 (1), demo 2 (3), demo 0 (3)
+    b = score.drop_whole_demos(quality, present, 4)
+    assert (b == 0).sum() == 4 and np.all(b[1, 0] == 0) and np.all(b[2] == 0)
+    b = score.drop_whole_demos(quality, present, 5)              # 4 (1 short) beats 7 (2 over)
+    assert (b == 0).sum() == 4
+    b = score.drop_whole_demos(quality, present, 6)              # 7 (1 over) no further than 4 (2 short)
+    assert (b == 0).sum() == 7
+
+
+def test_detection_metrics_hand_example(score):
+    gt = np.array([[1, 0, 1], [0, 1, -1], [1, 1, 0]])
+    s = np.array([[0.1, 0.9, 0.3], [0.5, 0.2, 0.99], [0.4, 0.6, 0.35]])
+    present = np.ones((3, 3), bool)
+    errors = [["", "drop", ""], ["missed_grasp", "", ""], ["", "", "drop"]]
+    beta = score.top_rho_beta(s, present, 3)                     # removes 0.99 (unlabelled), 0.9, 0.6
+    m = score.detection_metrics(s, beta, present, gt, errors, 3)
+    lab = gt >= 0
+    y, x = (gt[lab] == 0), s[lab]
+    u = mannwhitneyu(x[y], x[~y]).statistic                      # AUROC = U / (n_pos * n_neg)
+    assert m["auroc"] == pytest.approx(u / (y.sum() * (~y).sum()))
+    assert m["n_labelled"] == 8 and m["n_bad"] == 3
+    assert m["precision_at_rho"] == pytest.approx(1 / 2) and m["recall_at_rho"] == pytest.approx(1 / 3)
+    assert m["recall_per_error_kind"]["drop"] == dict(removed=1, total=2, recall=0.5)
+    assert m["recall_per_error_kind"]["missed_grasp"]["recall"] == 0.0
+
+
+def test_ksg_matches_gaussian_mutual_information():
+    from gib.baselines import ksg_pointwise_mi
+
+    rng = np.random.default_rng(0)
+    r = 0.8
+    x = rng.normal(size=(3000, 1))
+    y = r * x + np.sqrt(1 - r ** 2) * rng.normal(size=(3000, 1))
+    assert ksg_pointwise_mi(x, y, k=5).mean() == pytest.approx(-0.5 * np.log(1 - r ** 2), abs=0.05)
+    assert abs(ksg_pointwise_mi(x, rng.normal(size=(3000, 1)), k=5).mean()) < 0.05
+
+
+# ---------------------------------------------------------------- bad input
+def test_missing_or_mismatched_inputs(score, pipeline):
+    out = pipeline["tmp"] / "mask_x.npz"
+    base = ["--rho", "2", "--data", str(pipeline["h5"]), "--segments", str(pipeline["seg"]), "--out", str(out),
+            "--figures", ""]
+    with pytest.raises(UserError, match="run 02_bed.py first"):
+        score.main(score.build_parser().parse_args(base + ["--bed", str(pipeline["tmp"] / "none.npz")]))
+    bed = dict(np.load(pipeline["bed"]))
+    save_npz(pipeline["bed"], **{**bed, "demo_names": bed["demo_names"][::-1]})
+    with pytest.raises(UserError, match="different demos"):
+        score.main(score.build_parser().parse_args(base + ["--bed", str(pipeline["bed"])]))
+    save_npz(pipeline["bed"], **{**bed, "z": bed["z"][:-1]})
+    with pytest.raises(UserError, match="rerun 02_bed.py"):
+        score.main(score.build_parser().parse_args(base + ["--bed", str(pipeline["bed"])]))
+    assert not out.exists()
