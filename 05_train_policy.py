@@ -1,0 +1,175 @@
+"""Stage 05: train a small Diffusion Policy on the GiB-masked demonstrations (Eq. 2).
+
+Paper: "Problem Formulation" (Eq. 2, subtask-weighted policy learning) and
+"Baselines" (the filtered data trains Diffusion Policy, Chi et al. 2023).
+
+Eq. (2) replaces the BC negative log-likelihood of each (s, a) pair with a
+loss weighted by beta_ij, the weight of the subtask j of demo i that the pair
+belongs to. Diffusion Policy's training loss (the DDPM epsilon-prediction
+error) stands in for -log pi_theta(a | s). A training sample is
+(o_{t-1}, o_t) -> (a_{t-1}, ..., a_{t+14}); its weight is the beta of the
+subtask its current state s_t lies in, read from the mask's `step_weight`.
+Samples with beta = 0 are never drawn.
+
+Reads:  data/demos.hdf5 (01_collect.py), data/mask_<method>.npz (04_score.py)
+Writes: runs/policy_<method>_s<seed>.pt, a checkpoint with the config, the
+        normalisers, the EMA weights and metadata (mask method, seed, rho,
+        env_args, step limit for evaluation, loss curve, training time).
+
+Example:
+    python 05_train_policy.py --data data/demos.hdf5 --mask data/mask_gib.npz \
+        --seed 0 --out runs/policy_gib_s0.pt
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, make_checkpoint, resolve_device
+from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_writable, load_demos, load_npz, run_cli,
+                    save_torch, seed_everything)
+
+MASK_KEYS = ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description="Train a Diffusion Policy on masked demos (GiB Eq. 2).",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
+    p.add_argument("--mask", default="data/mask_gib.npz", help="mask from 04_score.py (its step_weight = beta per step)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (init, batches, noise)")
+    p.add_argument("--steps", type=int, default=3000, help="number of gradient steps")
+    p.add_argument("--batch-size", type=int, default=128)
+    p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (cosine decay, 100 warm-up steps)")
+    p.add_argument("--down-dims", type=int, nargs="+", default=[32, 64, 128], help="U-Net channel widths")
+    p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1 is fastest for this small net on a shared 2-core CPU; make -j2 trains two at once)")
+    p.add_argument("--out", default="runs/policy_gib_s0.pt", help="checkpoint to write")
+    return p
+
+
+# ----------------------------------------------------------------------------
+# data: observation windows, action chunks and their Eq. (2) weights
+# ----------------------------------------------------------------------------
+def stack_obs(demo) -> np.ndarray:
+    """Concatenate the low-dim keys (gib.io.LOWDIM_KEYS order) into (T, obs_dim)."""
+    return np.concatenate([demo["obs"][k].reshape(len(demo["actions"]), -1) for k in LOWDIM_KEYS], 1).astype(np.float32)
+
+
+def window_indices(ends, To: int, Tp: int):
+    """Row indices of every sample's observation window and action chunk.
+
+    For step t of a demo with rows [s, e): observations rows t-To+1 .. t,
+    actions rows t-To+1 .. t-To+Tp (Diffusion Policy convention: the chunk starts
+    with the oldest observed step). Rows outside [s, e) repeat the edge row.
+    Returns state_rows (M,), obs_rows (M, To), act_rows (M, Tp).
+    """
+    starts = np.concatenate([[0], ends[:-1]])
+    state, obs, act = [], [], []
+    for s, e in zip(starts, ends):
+        t = np.arange(s, e)
+        state.append(t)
+        obs.append(np.clip(t[:, None] + np.arange(-To + 1, 1)[None], s, e - 1))
+        act.append(np.clip(t[:, None] + np.arange(-To + 1, -To + 1 + Tp)[None], s, e - 1))
+    return np.concatenate(state), np.concatenate(obs), np.concatenate(act)
+
+
+def load_training_data(args):
+    mask = load_npz(args.mask, "04_score.py", MASK_KEYS)
+    D = load_demos(args.data, obs_keys=LOWDIM_KEYS)
+    check_demo_names(mask["demo_names"], D["demo_names"], args.mask, args.data)
+    lengths = np.array([len(d["actions"]) for d in D["demos"]])
+    if not np.array_equal(np.asarray(mask["episode_ends"]), np.cumsum(lengths)):
+        raise UserError(f"{args.mask} episode_ends do not match the demo lengths in {args.data}: rerun 04_score.py")
+    step_weight = np.asarray(mask["step_weight"], dtype=np.float32)
+    if step_weight.shape != (lengths.sum(),):
+        raise UserError(f"{args.mask} step_weight has shape {step_weight.shape}, expected ({lengths.sum()},): rerun 04_score.py")
+    if not (step_weight > 0).any():
+        raise UserError(f"{args.mask} keeps no step (all beta = 0): lower --rho in 04_score.py")
+    O = np.concatenate([stack_obs(d) for d in D["demos"]])
+    A = np.concatenate([d["actions"] for d in D["demos"]]).astype(np.float32)
+    if A.shape[1] != 7:
+        raise UserError(f"{args.data}: actions have {A.shape[1]} dims, expected 7")
+    # the evaluation step limit: about twice an expert demonstration
+    ops = [d["operator"] for d in D["demos"]]
+    ref = lengths[[o == "expert" for o in ops]] if "expert" in ops else lengths
+    return dict(O=O, A=A, step_weight=step_weight, ends=np.cumsum(lengths), mask=mask, env_args=D["env_args"],
+                subtask_names=D["subtask_names"], step_limit=int(2 * np.median(ref)), n_demos=len(lengths))
+
+
+def main(args):
+    check_writable(args.out)
+    if args.steps < 1:
+        raise UserError(f"--steps {args.steps} must be at least 1")
+    seed_everything(args.seed)
+    torch.set_num_threads(max(1, args.threads))
+    device = resolve_device(args.device)
+    data = load_training_data(args)
+    O, A, sw = data["O"], data["A"], data["step_weight"]
+
+    cfg = PolicyConfig(obs_dim=O.shape[1], action_dim=A.shape[1], down_dims=tuple(args.down_dims),
+                       obs_keys=list(LOWDIM_KEYS))
+    state_rows, obs_rows, act_rows = window_indices(data["ends"], cfg.obs_horizon, cfg.pred_horizon)
+
+    # Eq. (2): beta_ij of the subtask each sample's state lies in. Samples with beta = 0 are never drawn.
+    beta = sw[state_rows]
+    keep = beta > 0
+    # Deviation: a Diffusion Policy sample predicts a chunk of 16 actions, which near a subtask
+    # boundary reaches into the next subtask. Actions of the chunk that lie in a beta = 0 subtask
+    # get zero loss, so no action of a removed segment is ever imitated.
+    elem_w = beta[:, None] * (sw[act_rows] > 0)
+    state_rows, obs_rows, act_rows, beta, elem_w = (x[keep] for x in (state_rows, obs_rows, act_rows, beta, elem_w))
+
+    # Normalisation to [-1, 1], fitted on the kept data only.
+    kept_rows = np.unique(np.concatenate([obs_rows.ravel(), act_rows[elem_w > 0]]))
+    obs_norm, act_norm = Normalizer.fit(O[kept_rows]), Normalizer.fit(A[kept_rows])
+    policy = DiffusionPolicy(cfg, obs_norm, act_norm).to(device)
+    ema = EMA(policy)
+
+    Ot, At = torch.from_numpy(O).to(device), torch.from_numpy(A).to(device)
+    obs_rows_t, act_rows_t = torch.from_numpy(obs_rows).to(device), torch.from_numpy(act_rows).to(device)
+    elem_w_t = torch.from_numpy(elem_w.astype(np.float32)).to(device)
+    M = len(obs_rows)
+    gen = torch.Generator(device=device).manual_seed(args.seed)
+    opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6)
+    warm = min(100, args.steps // 10 + 1)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda n: min(1.0, (n + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))
+
+    curve, t0, running = [], time.time(), None
+    bar = tqdm(range(args.steps), desc=f"train {data['mask']['method']}", dynamic_ncols=True)
+    for n in bar:
+        b = torch.randint(0, M, (min(args.batch_size, M),), device=device, generator=gen)
+        obs, act, w = Ot[obs_rows_t[b]], At[act_rows_t[b]], elem_w_t[b]
+        # Eq. (2): L = (1/B) sum_b beta_b * l_b, l_b the denoising loss of sample b (per action of its chunk)
+        loss = policy.per_sample_loss(obs, act, elem_weight=w, generator=gen).mean()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.net.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        ema.update(policy)
+        running = loss.item() if running is None else 0.98 * running + 0.02 * loss.item()
+        if n % 25 == 0 or n == args.steps - 1:
+            bar.set_postfix(loss=f"{running:.4f}")
+            curve.append([n, running])
+    train_time = time.time() - t0
+
+    mask = data["mask"]
+    meta = dict(mask_method=str(mask["method"]), rho=int(mask["rho"]), seed=int(args.seed), steps=int(args.steps),
+                batch_size=int(args.batch_size), lr=float(args.lr), data=str(args.data), mask=str(args.mask),
+                env_args=data["env_args"], subtask_names=list(data["subtask_names"]), step_limit=data["step_limit"],
+                n_samples_kept=int(M), n_samples_total=int(len(sw)), n_demos=int(data["n_demos"]),
+                train_time_s=float(train_time), final_loss=float(running), loss_curve=curve, device=str(device))
+    save_torch(args.out, make_checkpoint(policy, ema, **meta))
+    print(f"wrote {args.out}: {M}/{len(sw)} samples kept (mask {meta['mask_method']}, rho {meta['rho']}), "
+          f"{args.steps} steps in {train_time:.0f} s, final loss {running:.4f}")
+
+
+if __name__ == "__main__":
+    run_cli(main, build_parser())

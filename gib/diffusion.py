@@ -1,0 +1,318 @@
+"""A small Diffusion Policy (Chi et al., 2023) for a CPU, shared by stages 05 and 06.
+
+The policy the paper trains on GiB-filtered data ("Baselines": Diffusion Policy
+with default hyperparameters). Here it is shrunk so it trains in minutes on a
+laptop CPU, but keeps the parts that make it a Diffusion Policy:
+
+  * a 1-D temporal convolutional U-Net over an action chunk, conditioned by FiLM
+    on the observation features (observation horizon To = 2, prediction
+    horizon Tp = 16, the first Ta = 8 actions after the current step are executed);
+  * DDPM training with K = 100 noising steps and epsilon prediction;
+  * an exponential moving average (EMA) of the weights, used for inference;
+  * a few-step DDIM sampler (deterministic, eta = 0) for inference;
+  * a min/max normaliser to [-1, 1] fitted on the kept training data.
+
+Notation. DDPM calls its per-step noise variance "beta_t". The GiB paper uses
+beta for the subtask weights of Eq. (2), so here the noise variances are `b`
+(b_k, k = 0..K-1), alpha_k = 1 - b_k and alpha_bar_k = prod_{s<=k} alpha_s.
+The forward process is
+    q(x_k | x_0) = N( sqrt(alpha_bar_k) x_0 , (1 - alpha_bar_k) I ).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass, field
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+# ----------------------------------------------------------------------------
+# configuration
+# ----------------------------------------------------------------------------
+
+
+@dataclass
+class PolicyConfig:
+    obs_dim: int                 # one observation step (concatenated low-dim keys)
+    action_dim: int = 7
+    obs_horizon: int = 2         # To
+    pred_horizon: int = 16       # Tp
+    action_horizon: int = 8      # Ta (executed per network call)
+    num_train_steps: int = 100   # K (DDPM noising steps)
+    num_infer_steps: int = 10    # DDIM steps at inference
+    down_dims: tuple = (64, 128, 256)
+    kernel_size: int = 5
+    step_emb_dim: int = 64
+    n_groups: int = 8
+    obs_keys: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["down_dims"] = list(self.down_dims)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PolicyConfig":
+        d = dict(d)
+        d["down_dims"] = tuple(d["down_dims"])
+        return cls(**d)
+
+
+# ----------------------------------------------------------------------------
+# normaliser: per-dimension min/max -> [-1, 1]
+# ----------------------------------------------------------------------------
+class Normalizer:
+    """x_n = 2 (x - lo) / (hi - lo) - 1, per dimension.
+
+    A dimension that never varies in the training data (hi - lo < eps) is
+    only shifted (scale 1), so it maps to 0 instead of dividing by zero.
+    """
+
+    def __init__(self, lo: torch.Tensor, hi: torch.Tensor, eps: float = 1e-4):
+        lo, hi = torch.as_tensor(lo, dtype=torch.float32), torch.as_tensor(hi, dtype=torch.float32)
+        rng = hi - lo
+        flat = rng < eps
+        self.scale = torch.where(flat, torch.ones_like(rng), 2.0 / rng.clamp_min(eps))
+        self.offset = torch.where(flat, -(lo + hi) / 2, -1.0 - 2.0 * lo / rng.clamp_min(eps))
+
+    @classmethod
+    def fit(cls, x) -> "Normalizer":
+        x = torch.as_tensor(x, dtype=torch.float32).reshape(-1, x.shape[-1])
+        return cls(x.min(0).values, x.max(0).values)
+
+    def normalize(self, x):
+        return x * self.scale.to(x.device) + self.offset.to(x.device)
+
+    def unnormalize(self, x):
+        return (x - self.offset.to(x.device)) / self.scale.to(x.device)
+
+    def state_dict(self) -> dict:
+        return {"scale": self.scale.clone(), "offset": self.offset.clone()}
+
+    @classmethod
+    def from_state_dict(cls, d: dict) -> "Normalizer":
+        n = cls.__new__(cls)
+        n.scale, n.offset = d["scale"].float(), d["offset"].float()
+        return n
+
+
+# ----------------------------------------------------------------------------
+# noise schedule (DDPM forward process)
+# ----------------------------------------------------------------------------
+class NoiseSchedule:
+    """Squared-cosine schedule (Nichol & Dhariwal 2021), the Diffusion Policy default.
+
+    alpha_bar(k) = f(k) / f(0), f(k) = cos^2( (k/K + s) / (1 + s) * pi/2 ), s = 0.008,
+    b_k = min(1 - alpha_bar(k+1) / alpha_bar(k), 0.999).
+    Index k = 0..K-1 is the k-th noising step: x_k has been noised k+1 times.
+    """
+
+    def __init__(self, K: int = 100, s: float = 0.008, max_b: float = 0.999):
+        self.K = K
+        f = lambda u: math.cos((u / K + s) / (1 + s) * math.pi / 2) ** 2  # noqa: E731
+        b = [min(1.0 - f(k + 1) / f(k), max_b) for k in range(K)]
+        self.b = torch.tensor(b, dtype=torch.float64)
+        self.alpha = 1.0 - self.b
+        self.alpha_bar = torch.cumprod(self.alpha, 0)
+
+    def q_sample(self, x0, k, eps):
+        """Sample x_k ~ q(x_k | x_0) = N(sqrt(alpha_bar_k) x_0, (1 - alpha_bar_k) I)."""
+        ab = self.alpha_bar.to(x0.device)[k].float().view(-1, *([1] * (x0.dim() - 1)))
+        return ab.sqrt() * x0 + (1.0 - ab).sqrt() * eps
+
+    def ddim_timesteps(self, n: int) -> list:
+        """n evenly spaced noising indices, from K-1 down to 0."""
+        step = self.K // n
+        return list(range(self.K - 1, -1, -step))[:n] if step > 0 else list(range(self.K - 1, -1, -1))
+
+
+# ----------------------------------------------------------------------------
+# the network: 1-D temporal conv U-Net with FiLM conditioning
+# ----------------------------------------------------------------------------
+class SinusoidalEmbedding(nn.Module):
+    def __init__(self, dim: int):
+        super().__init__()
+        self.dim = dim
+
+    def forward(self, k):
+        half = self.dim // 2
+        freqs = torch.exp(-math.log(10000.0) * torch.arange(half, device=k.device) / (half - 1))
+        arg = k.float()[:, None] * freqs[None]
+        return torch.cat([arg.sin(), arg.cos()], -1)
+
+
+class ConvBlock(nn.Module):
+    """Conv1d -> GroupNorm -> Mish over the time axis."""
+
+    def __init__(self, c_in, c_out, kernel, groups):
+        super().__init__()
+        self.net = nn.Sequential(nn.Conv1d(c_in, c_out, kernel, padding=kernel // 2),
+                                 nn.GroupNorm(groups, c_out), nn.Mish())
+
+    def forward(self, x):
+        return self.net(x)
+
+
+class FiLMResBlock(nn.Module):
+    """Two conv blocks; between them the features are modulated by FiLM:
+    h <- gamma(c) * h + delta(c), with (gamma, delta) a linear function of the condition c."""
+
+    def __init__(self, c_in, c_out, cond_dim, kernel, groups):
+        super().__init__()
+        self.block1 = ConvBlock(c_in, c_out, kernel, groups)
+        self.block2 = ConvBlock(c_out, c_out, kernel, groups)
+        self.film = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, 2 * c_out))
+        self.skip = nn.Conv1d(c_in, c_out, 1) if c_in != c_out else nn.Identity()
+
+    def forward(self, x, c):
+        h = self.block1(x)
+        gamma, delta = self.film(c).unsqueeze(-1).chunk(2, dim=1)
+        h = gamma * h + delta
+        return self.block2(h) + self.skip(x)
+
+
+class ConditionalUnet1D(nn.Module):
+    """eps_theta(x_k, k, obs): predicts the noise added to an action chunk x_0 (B, Tp, Da)."""
+
+    def __init__(self, action_dim, cond_dim, down_dims=(64, 128, 256), kernel=5, step_emb_dim=64, groups=8):
+        super().__init__()
+        self.step_emb = nn.Sequential(SinusoidalEmbedding(step_emb_dim), nn.Linear(step_emb_dim, 4 * step_emb_dim),
+                                      nn.Mish(), nn.Linear(4 * step_emb_dim, step_emb_dim))
+        c = step_emb_dim + cond_dim
+        dims = [action_dim] + list(down_dims)
+        self.down = nn.ModuleList()
+        for i, (a, b) in enumerate(zip(dims[:-1], dims[1:])):
+            last = i == len(down_dims) - 1
+            self.down.append(nn.ModuleList([FiLMResBlock(a, b, c, kernel, groups), FiLMResBlock(b, b, c, kernel, groups),
+                                            nn.Conv1d(b, b, 3, 2, 1) if not last else nn.Identity()]))
+        mid = down_dims[-1]
+        self.mid = nn.ModuleList([FiLMResBlock(mid, mid, c, kernel, groups), FiLMResBlock(mid, mid, c, kernel, groups)])
+        self.up = nn.ModuleList()
+        rev = list(reversed(down_dims))
+        for i, (a, b) in enumerate(zip(rev[:-1], rev[1:])):
+            self.up.append(nn.ModuleList([FiLMResBlock(2 * a, b, c, kernel, groups), FiLMResBlock(b, b, c, kernel, groups),
+                                          nn.ConvTranspose1d(b, b, 4, 2, 1)]))
+        self.head = nn.Sequential(ConvBlock(down_dims[0], down_dims[0], kernel, groups),
+                                  nn.Conv1d(down_dims[0], action_dim, 1))
+
+    def forward(self, x, k, cond):
+        # x: (B, Tp, Da) -> channels first (B, Da, Tp)
+        h = x.transpose(1, 2)
+        c = torch.cat([self.step_emb(k), cond], -1)
+        skips = []
+        for r1, r2, down in self.down:
+            h = r2(r1(h, c), c)
+            skips.append(h)
+            h = down(h)
+        for r in self.mid:
+            h = r(h, c)
+        for r1, r2, up in self.up:
+            h = torch.cat([h, skips.pop()], 1)
+            h = up(r2(r1(h, c), c))
+        return self.head(h).transpose(1, 2)
+
+
+# ----------------------------------------------------------------------------
+# the policy: network + schedule + normalisers
+# ----------------------------------------------------------------------------
+class DiffusionPolicy(nn.Module):
+    def __init__(self, cfg: PolicyConfig, obs_norm: Normalizer, act_norm: Normalizer):
+        super().__init__()
+        self.cfg = cfg
+        self.obs_norm, self.act_norm = obs_norm, act_norm
+        self.schedule = NoiseSchedule(cfg.num_train_steps)
+        self.net = ConditionalUnet1D(cfg.action_dim, cfg.obs_horizon * cfg.obs_dim, cfg.down_dims, cfg.kernel_size,
+                                     cfg.step_emb_dim, cfg.n_groups)
+
+    def cond(self, obs):
+        """obs (B, To, obs_dim) raw -> flattened normalised condition (B, To*obs_dim)."""
+        return self.obs_norm.normalize(obs).flatten(1)
+
+    def per_sample_loss(self, obs, actions, elem_weight=None, generator=None):
+        """DDPM epsilon-prediction loss of each sample: mean over (Tp, Da) of (eps - eps_theta)^2.
+
+        obs (B, To, obs_dim), actions (B, Tp, Da) raw; elem_weight (B, Tp) optional
+        per-action weights inside the chunk (0 = this action is never imitated).
+        """
+        x0 = self.act_norm.normalize(actions)
+        B = x0.shape[0]
+        k = torch.randint(0, self.schedule.K, (B,), device=x0.device, generator=generator)
+        eps = torch.randn(x0.shape, device=x0.device, generator=generator)
+        xk = self.schedule.q_sample(x0, k, eps)
+        err = (self.net(xk, k, self.cond(obs)) - eps).pow(2).mean(-1)  # (B, Tp)
+        if elem_weight is None:
+            return err.mean(-1)
+        return (err * elem_weight).sum(-1) / elem_weight.shape[-1]
+
+    @torch.no_grad()
+    def sample(self, obs, generator=None, num_steps=None):
+        """DDIM (eta = 0) from pure noise: returns raw action chunks (B, Tp, Da)."""
+        cfg, S = self.cfg, self.schedule
+        B = obs.shape[0]
+        c = self.cond(obs)
+        x = torch.randn((B, cfg.pred_horizon, cfg.action_dim), device=obs.device, generator=generator)
+        ab = S.alpha_bar.to(obs.device).float()
+        ks = S.ddim_timesteps(num_steps or cfg.num_infer_steps)
+        for i, k in enumerate(ks):
+            kk = torch.full((B,), k, device=obs.device, dtype=torch.long)
+            eps = self.net(x, kk, c)
+            x0 = ((x - (1 - ab[k]).sqrt() * eps) / ab[k].sqrt()).clamp(-1, 1)
+            ab_prev = ab[ks[i + 1]] if i + 1 < len(ks) else torch.tensor(1.0, device=obs.device)
+            # re-derive eps from the clipped x0 so the update stays consistent
+            eps = (x - ab[k].sqrt() * x0) / (1 - ab[k]).sqrt()
+            x = ab_prev.sqrt() * x0 + (1 - ab_prev).sqrt() * eps
+        return self.act_norm.unnormalize(x)
+
+
+# ----------------------------------------------------------------------------
+# EMA of weights
+# ----------------------------------------------------------------------------
+class EMA:
+    """Exponential moving average of parameters, with the usual warm-up:
+    decay_n = min(max_decay, 1 - (1 + n / inv_gamma) ** -power)  (power 0.75, as in Diffusion Policy)."""
+
+    def __init__(self, model: nn.Module, max_decay: float = 0.999, power: float = 0.75):
+        self.model = copy.deepcopy(model).eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.max_decay, self.power, self.n = max_decay, power, 0
+
+    def decay(self) -> float:
+        return 0.0 if self.n <= 0 else min(self.max_decay, 1.0 - (1.0 + self.n) ** -self.power)
+
+    @torch.no_grad()
+    def update(self, model: nn.Module):
+        self.n += 1
+        d = self.decay()
+        for pe, p in zip(self.model.parameters(), model.parameters()):
+            pe.mul_(d).add_(p.detach(), alpha=1 - d)
+        for be, b in zip(self.model.buffers(), model.buffers()):
+            be.copy_(b)
+
+
+# ----------------------------------------------------------------------------
+# checkpoint
+# ----------------------------------------------------------------------------
+def make_checkpoint(policy: DiffusionPolicy, ema: EMA, **meta) -> dict:
+    """Everything 06 needs: config, normalisers, EMA weights, plus metadata (all torch-safe types)."""
+    return dict(config=policy.cfg.to_dict(), obs_norm=policy.obs_norm.state_dict(),
+                act_norm=policy.act_norm.state_dict(),
+                ema_state_dict={k: v.detach().cpu() for k, v in ema.model.net.state_dict().items()},
+                meta=meta)
+
+
+def load_policy(path, device="cpu"):
+    """Rebuild the EMA policy from a checkpoint. Returns (policy in eval mode, meta dict)."""
+    ck = torch.load(path, map_location="cpu", weights_only=True)
+    cfg = PolicyConfig.from_dict(ck["config"])
+    pol = DiffusionPolicy(cfg, Normalizer.from_state_dict(ck["obs_norm"]), Normalizer.from_state_dict(ck["act_norm"]))
+    pol.net.load_state_dict(ck["ema_state_dict"])
+    return pol.to(device).eval(), ck["meta"]
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
