@@ -9,10 +9,11 @@ states). The script detects cues such as gripper opening or the end-effector
 exceeding a height threshold". Both are here:
 
   --source heuristic (default)  low-level cues only, usable on any robomimic dataset:
-      pick  ends at the first step the gripper is closed on something
-            (fingers neither open nor shut empty) and the end effector has
-            risen --lift metres above the height where it closed;
-      place ends at the last release (held -> not held) after that;
+      a "grasp and lift" is a run of steps with the gripper closed on something
+            (fingers neither open nor shut empty) during which the end effector
+            rises --lift metres above the height where it closed;
+      pick  ends when the first grasp-and-lift reaches that height;
+      place ends at the release of the last grasp-and-lift;
       close is the rest of the demo.
   --source env                  the simulator's subtask signals stored in the HDF5
       (datagen_info/subtask_term_signals, as MimicGen gives them): subtask j ends
@@ -62,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--empty-width", type=float, default=-1.0,
                    help="heuristic: finger opening (m) below which the gripper is shut on nothing; "
                         "-1 = estimate from the data (see Deviation in the code)")
+    p.add_argument("--place-rule", default="last_lift", choices=["last_lift", "first_release"],
+                   help="heuristic: 'place' ends at the release of the last grasp-and-lift, or (naive, "
+                        "breaks on retries) of the first")
     p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip)")
     return p
 
@@ -99,15 +103,21 @@ def gripper_width(gripper_qpos: np.ndarray) -> np.ndarray:
     return np.abs(q).sum(axis=1) if q.ndim == 2 else np.abs(q)
 
 
-def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3) -> np.ndarray:
+def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_rule="last_lift") -> np.ndarray:
     """bounds (k, 2) from the end-effector height and the gripper opening only.
 
-    held[t]  = the gripper is closed (width < open_width) but not shut on nothing
-               (width > empty_width): it holds the object.
-    pick     ends at the first t where held and z[t] >= z(at the closing) + lift.
-    place    ends one step after the LAST held -> not-held transition after pick
-             (a drop and re-pick, or a regrasp, therefore stays inside 'place').
-    close    is the rest.
+    held[t]   the gripper is closed (width < open_width) but not shut on nothing
+              (width > empty_width): it holds something.
+    a grasp   a maximal run of held steps [a, b); it is a "grasp and lift" when the
+              end effector rises `lift` above its height at the closing, z[a].
+    pick      ends one step after the end effector first reaches z[a] + lift in the
+              first grasp-and-lift.
+    place     ends one step after the release (first not-held step b) of the LAST
+              grasp-and-lift: a drop and re-pick stays inside 'place', while holds
+              that never lift (pressing on the drawer with closed fingers) are ignored.
+              place_rule="first_release" is the naive script instead: place ends at
+              the release of the FIRST grasp-and-lift (a drop then ends it early).
+    close     is the rest.
     Written for the k = 3 drawer task; other tasks need their own cues.
     """
     if k != 3:
@@ -115,27 +125,25 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3) -> np.n
                         "use --source env")
     T = len(width)
     z = np.asarray(eef_pos, dtype=np.float64)[:, 2]
-    held = (width < open_width) & (width > empty_width)
+    held = (np.asarray(width) < open_width) & (np.asarray(width) > empty_width)
     bounds = np.full((k, 2), T, dtype=np.int64)
 
-    # pick: closed on the object, then lifted by `lift` above the closing height
-    pick_end = T
-    z_close = None
-    for t in range(T):
-        if held[t] and (t == 0 or not held[t - 1]):
-            z_close = z[t]                   # the gripper just closed on something
-        if not held[t]:
-            z_close = None
-        if z_close is not None and z[t] >= z_close + lift:
-            pick_end = t + 1
-            break
+    # the grasps: runs [a, b) of held steps, and which of them lift the object
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], held.astype(np.int8), [0]])))
+    lifts = []                                   # (first lifted step, release step b)
+    for a, b in zip(edges[::2], edges[1::2]):
+        up = np.flatnonzero(z[a:b] >= z[a] + lift)
+        if len(up):
+            lifts.append((a + int(up[0]), int(b)))
+    if not lifts:
+        bounds[0] = (0, T)                       # never picked: the whole demo is an attempt at pick
+        return bounds
+    pick_end = lifts[0][0] + 1
     bounds[0] = (0, pick_end)
     if pick_end >= T:
         return bounds
-
-    # place: the last release after pick
-    released = np.flatnonzero(held[pick_end - 1:-1] & ~held[pick_end:]) + pick_end  # first not-held steps
-    place_end = int(released[-1]) + 1 if len(released) else T
+    release = lifts[-1][1] if place_rule == "last_lift" else lifts[0][1]
+    place_end = min(release + 1, T)
     bounds[1] = (pick_end, place_end)
     if place_end >= T:
         return bounds
@@ -204,7 +212,7 @@ def boundary_error_by_group(hb, eb, groups):
     return {g: dict(n=len(ix), mae=err[ix].mean(axis=0).tolist(), worst=float(err[ix].max())) for g, ix in by.items()}
 
 
-def plot_segments(path, names, demos, hb, eb, widths, subtask_names, stats, by_group):
+def plot_segments(path, names, demos, hb, eb, widths, subtask_names, stats, by_group, by_group_alt, rule, alt_rule):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -254,13 +262,17 @@ def plot_segments(path, names, demos, hb, eb, widths, subtask_names, stats, by_g
     ax = fig.add_subplot(gs[1, 1])
     groups = sorted(by_group, key=lambda g: (g != "expert", g))
     y = np.arange(len(groups))
+    h = 0.8 / k
     for j in range(k - 1):
-        ax.barh(y + (j - 0.5) * 0.4, [by_group[g]["mae"][j] for g in groups], 0.4,
+        ax.barh(y + (j - (k - 1) / 2) * h, [by_group[g]["mae"][j] for g in groups], h,
                 color=colors[j], label=f"end of {subtask_names[j]}")
+    ax.barh(y + ((k - 1) - (k - 1) / 2) * h, [by_group_alt[g]["mae"][k - 2] for g in groups], h, color="white",
+            edgecolor=colors[k - 2], hatch="///", label=f"end of {subtask_names[k - 2]}, --place-rule {alt_rule}")
     ax.set_yticks(y, [f"{g} (n={by_group[g]['n']})" for g in groups], fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("mean |heuristic - env| (steps)")
-    ax.set_title("Boundary error by error kind (retries are the paper's Limitation)")
+    ax.set_title(f"Boundary error by error kind (--place-rule {rule});\n"
+                 "retries break a naive script (the paper's Limitation)", fontsize=10)
     ax.legend(fontsize=8)
     fig.suptitle("Stage 03: subtask segmentation from gripper and end-effector-height cues", fontsize=12)
     fig.tight_layout()
@@ -287,8 +299,12 @@ def main(args):
 
     widths = [gripper_width(d["obs"]["robot0_gripper_qpos"]) for d in demos]
     open_width, empty_width = estimate_widths(widths, args.open_frac, args.empty_width)
-    hb = np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k)
-                   for d, w in zip(demos, widths)]) if k == 3 else None
+    alt_rule = "first_release" if args.place_rule == "last_lift" else "last_lift"
+
+    def heuristic(rule):
+        return np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k, rule)
+                         for d, w in zip(demos, widths)])
+    hb = heuristic(args.place_rule) if k == 3 else None
     eb = np.stack([env_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
     bounds = hb if args.source == "heuristic" else eb
     if bounds is None:
@@ -312,13 +328,18 @@ def main(args):
                   f"{s['presence_mismatch']:>17}")
         groups = demo_groups(demos)
         by_group = boundary_error_by_group(hb, eb, groups)
-        print("\nboundary error by demo kind (mean |heuristic - env| of each inner boundary, steps):")
-        print(f"  {'kind':<24} {'n':>3} " + " ".join(f"{'end ' + n:>11}" for n in subtask_names[:-1]) + f" {'worst':>6}")
+        by_group_alt = boundary_error_by_group(heuristic(alt_rule), eb, groups)
+        print(f"\nboundary error by demo kind (mean |heuristic - env| of each inner boundary, steps; "
+              f"--place-rule {args.place_rule}, and {alt_rule} for comparison):")
+        print(f"  {'kind':<16} {'n':>3} " + " ".join(f"{'end ' + n:>10}" for n in subtask_names[:-1])
+              + f" {'worst':>6} {'end ' + subtask_names[-2] + ' (' + alt_rule + ')':>28} {'worst':>6}")
         for g in sorted(by_group, key=lambda g: (g != "expert", g)):
-            b = by_group[g]
-            print(f"  {g:<24} {b['n']:>3} " + " ".join(f"{m:>11.2f}" for m in b["mae"]) + f" {b['worst']:>6.0f}")
+            b, a = by_group[g], by_group_alt[g]
+            print(f"  {g:<16} {b['n']:>3} " + " ".join(f"{m:>10.2f}" for m in b["mae"])
+                  + f" {b['worst']:>6.0f} {a['mae'][-1]:>28.2f} {a['worst']:>6.0f}")
         if args.figure:
-            plot_segments(args.figure, names, demos, hb, eb, widths, subtask_names, stats, by_group)
+            plot_segments(args.figure, names, demos, hb, eb, widths, subtask_names, stats, by_group, by_group_alt,
+                          args.place_rule, alt_rule)
             print(f"wrote {args.figure}")
     elif args.figure:
         print("no env signals in the HDF5: nothing to compare the heuristic with, no figure")

@@ -66,6 +66,18 @@ def test_heuristic_missed_grasp_is_not_a_pick_and_regrasp_stays_in_place(seg):
     assert b[2].tolist() == [13, 14]
 
 
+def test_heuristic_ignores_holds_that_never_lift_and_naive_rule_breaks_on_retry(seg):
+    # grasp+lift, a drop, a re-pick, the release in the drawer, then a press with
+    # half-closed fingers while pushing the drawer (held but never lifted)
+    z = [0.10, 0.02, 0.02, 0.06, 0.06, 0.02, 0.02, 0.06, 0.06, 0.04, 0.04, 0.04, 0.04]
+    w = [0.08, 0.08, 0.04, 0.04, 0.08, 0.08, 0.04, 0.04, 0.08, 0.08, 0.01, 0.01, 0.08]
+    pos, width = _traj(z, w)
+    b = seg.heuristic_bounds(pos, width, 0.064, 0.005, 0.03)
+    assert b.tolist() == [[0, 4], [4, 9], [9, 13]]           # the press at t=10-11 is not a release of the object
+    naive = seg.heuristic_bounds(pos, width, 0.064, 0.005, 0.03, place_rule="first_release")
+    assert naive.tolist() == [[0, 4], [4, 5], [5, 13]]       # the drop at t=4 ends 'place' too early
+
+
 def test_heuristic_never_lifted_is_all_pick(seg):
     pos, width = _traj([0.1] * 6, [0.08] * 6)
     assert seg.heuristic_bounds(pos, width, 0.064, 0.005, 0.03).tolist() == [[0, 6], [6, 6], [6, 6]]
