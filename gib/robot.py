@@ -79,7 +79,7 @@ def _panda_bodies() -> str:
     hand = f"""
       <body name="hand" pos="0 0 {PANDA_FLANGE}" quat="{c:.6g} 0 0 {s:.6g}" gravcomp="1">
         <inertial pos="0 0 0.03" mass="0.7" diaginertia="0.002 0.001 0.002"/>
-        <geom class="grip" type="box" size="0.022 0.07 0.022" pos="0 0 0.03" rgba="0.9 0.9 0.9 1"/>
+        <geom class="grip" type="box" size="0.01 0.07 0.022" pos="0 0 0.03" rgba="0.9 0.9 0.9 1"/>
         <geom class="visual" type="cylinder" size="0.035 0.01" pos="0 0 0.003" rgba="0.25 0.25 0.25 1"/>
         <site name="tcp" pos="0 0 {TCP_OFFSET}" size="0.005" rgba="1 0 0 0.6"/>
         <camera name="robot0_eye_in_hand" pos="0.07 0 0.02" quat="0 0.9914 0 0.1305" fovy="75"/>
@@ -101,7 +101,8 @@ def _cabinet() -> str:
     t = 0.006  # wall thickness
     x0 = CAB_FRONT_X + t  # tray inner front edge when closed
     cab_depth = L + 0.05
-    inner_h = DRAWER_BOTTOM_Z + DRAWER_WALL_H + 0.03  # clearance under the cabinet top
+    inner_h = DRAWER_BOTTOM_Z + DRAWER_WALL_H + 0.05  # clearance under the cabinet top
+    panel_h = DRAWER_BOTTOM_Z + DRAWER_WALL_H + 0.015  # the drawer front: lower than the cabinet opening
     cx = CAB_FRONT_X + cab_depth / 2
     wall = W / 2 + 2 * t + 0.006
     return f"""
@@ -114,12 +115,12 @@ def _cabinet() -> str:
         <joint name="drawer" type="slide" axis="-1 0 0" range="0 {DRAWER_MAX_OPEN}" damping="8" frictionloss="0.5" armature="0.2"/>
         <inertial pos="{x0 + L / 2} 0 0.03" mass="0.6" diaginertia="0.01 0.01 0.01"/>
         <geom class="drawer" type="box" size="{L / 2 + t} {W / 2 + t} {DRAWER_BOTTOM_Z / 2}" pos="{x0 + L / 2} 0 {DRAWER_BOTTOM_Z / 2}"/>
-        <geom class="drawer" type="box" size="{t / 2} {W / 2 + t} {(inner_h - 0.004) / 2}" pos="{CAB_FRONT_X + t / 2} 0 {(inner_h - 0.004) / 2}" rgba="0.8 0.6 0.35 1"/>
+        <geom class="drawer" type="box" size="{t / 2} {W / 2 + t} {panel_h / 2}" pos="{CAB_FRONT_X + t / 2} 0 {panel_h / 2}" rgba="0.8 0.6 0.35 1"/>
         <geom class="drawer" type="box" size="{t / 2} {W / 2 + t} {DRAWER_WALL_H / 2}" pos="{x0 + L + t / 2} 0 {DRAWER_BOTTOM_Z + DRAWER_WALL_H / 2}"/>
         <geom class="drawer" type="box" size="{L / 2} {t / 2} {DRAWER_WALL_H / 2}" pos="{x0 + L / 2} {W / 2 + t / 2} {DRAWER_BOTTOM_Z + DRAWER_WALL_H / 2}"/>
         <geom class="drawer" type="box" size="{L / 2} {t / 2} {DRAWER_WALL_H / 2}" pos="{x0 + L / 2} {-W / 2 - t / 2} {DRAWER_BOTTOM_Z + DRAWER_WALL_H / 2}"/>
-        <geom class="visual" type="box" size="0.008 0.03 0.006" pos="{CAB_FRONT_X - 0.008} 0 {inner_h * 0.6}" rgba="0.2 0.2 0.2 1"/>
-        <site name="drawer_front" pos="{CAB_FRONT_X} 0 {inner_h * 0.6}" size="0.005"/>
+        <geom class="visual" type="box" size="0.008 0.03 0.006" pos="{CAB_FRONT_X - 0.008} 0 {panel_h * 0.6}" rgba="0.2 0.2 0.2 1"/>
+        <site name="drawer_front" pos="{CAB_FRONT_X} 0 {panel_h * 0.6}" size="0.005"/>
         <site name="drawer_center" pos="{x0 + L / 2} 0 {DRAWER_BOTTOM_Z}" size="0.005"/>
       </body>
     </body>"""
@@ -144,7 +145,7 @@ def scene_xml(timestep: float = 0.004) -> str:
     <default class="link"><geom contype="0" conaffinity="0" rgba="0.95 0.95 0.95 1"/></default>
     <default class="visual"><geom contype="0" conaffinity="0" mass="0"/></default>
     <default class="grip"><geom contype="2" conaffinity="13" condim="4" friction="1.2 0.02 0.001" mass="0.1"/></default>
-    <default class="pad"><geom contype="2" conaffinity="13" condim="4" friction="1.5 0.02 0.001" mass="0.05"
+    <default class="pad"><geom contype="2" conaffinity="13" condim="4" friction="1.5 0.05 0.001" mass="0.05"
         solref="0.01 1" solimp="0.95 0.99 0.001" rgba="0.2 0.2 0.2 1"/></default>
     <default class="static"><geom contype="4" conaffinity="3"/></default>
     <default class="drawer"><geom contype="8" conaffinity="3" rgba="0.75 0.55 0.3 1"/></default>
@@ -173,8 +174,8 @@ def scene_xml(timestep: float = 0.004) -> str:
   </worldbody>
   <actuator>
     {acts}
-    <position name="finger_left" joint="finger_left" kp="400" ctrlrange="0 {FINGER_MAX}" forcerange="-25 25"/>
-    <position name="finger_right" joint="finger_right" kp="400" ctrlrange="0 {FINGER_MAX}" forcerange="-25 25"/>
+    <position name="finger_left" joint="finger_left" kp="600" ctrlrange="0 {FINGER_MAX}" forcerange="-25 25"/>
+    <position name="finger_right" joint="finger_right" kp="600" ctrlrange="0 {FINGER_MAX}" forcerange="-25 25"/>
   </actuator>
 </mujoco>
 """

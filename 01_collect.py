@@ -1,0 +1,675 @@
+"""Stage 01: collect mixed-quality demonstrations of the drawer task.
+
+Paper: Sec. "Experimental Set-ups" -> "Tasks" (the real-robot drawer task:
+pick a broccoli, place it into an open drawer, close the drawer),
+"Demonstration Set", "Non-Expert Demonstration Collection" and "Dataset" (D12:
+40 expert + 30 lay demos).
+
+The paper's demonstrations come from one expert and five lay users with a
+SpaceMouse. Here both are simulated:
+  * the expert is a waypoint controller with human-like variety (speed,
+    approach and carry height, release point, smooth small noise);
+  * a lay user is the same controller, slower and noisier in the subtasks it
+    does right (harmless variety: "different" is not "bad"), with labelled
+    human errors injected into chosen subtasks. Six kinds of error:
+      missed_grasp    pick   closes on air (too high or beside the broccoli), lifts, retries
+      pushed_object   pick   wrong approach: comes in low from the side and shoves the broccoli, then re-picks
+      hesitation      any    stops halfway and wanders with shaky motion for 1-2 s, then goes on
+      dropped         place  opens the gripper during transport; re-picks from the table (or gives up)
+      placed_outside  place  releases the broccoli on the table beside the cabinet; re-picks (or gives up)
+      partial_close   close  pushes the drawer only part of the way; pushes again (or gives up)
+    Some lay demos are incomplete: they stop after subtask 1 or 2.
+Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
+(an injected error, with or without recovery, or an unplanned failure),
+-1 never attempted.
+
+Reads:  nothing (the MuJoCo scene is built by gib/robot.py, gib/env.py)
+Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"),
+        figures/collect_paths.png, figures/collect_frames.png (when rendering works)
+
+Example:
+    python 01_collect.py --n-expert 40 --n-lay 30 --seed 0 --obs lowdim --out data/demos.hdf5
+"""
+
+import argparse
+import json
+import os
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from gib import robot
+from gib.env import DrawerEnv
+from gib.io import IMAGE_KEYS, LOWDIM_KEYS, UserError, atomic_path, check_writable, run_cli, save_figure
+
+SUBTASKS = list(DrawerEnv.SUBTASK_NAMES)
+ERROR_KINDS = {  # which errors a lay user can make in each subtask
+    0: ["missed_grasp", "pushed_object", "hesitation"],
+    1: ["dropped", "placed_outside", "hesitation"],
+    2: ["partial_close", "hesitation"],
+}
+MAX_STEPS = 900  # a demonstrator that has not finished by then gives up
+
+
+def wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def wrap_half(a):
+    """The grasp is symmetric under a half turn: wrap a yaw to [-pi/2, pi/2)."""
+    return (a + np.pi / 2) % np.pi - np.pi / 2
+
+
+# ----------------------------------------------------------------------------
+# the demonstrators
+# ----------------------------------------------------------------------------
+@dataclass
+class Style:
+    """How one demonstration is performed (all variety is smooth, per episode)."""
+    speed: float         # m of hand motion per 20 Hz step
+    approach_h: float    # hover height above the broccoli before descending
+    carry_h: float       # height of the hand while carrying
+    noise: float         # std of the smooth (Ornstein-Uhlenbeck) noise on each step, m
+    grasp_wait: int      # steps the gripper is given to close
+    release_wait: int    # steps the gripper is given to open
+    place_dx: float      # release point offset inside the drawer
+    place_dy: float
+    push_z: float        # height at which the drawer front is pushed
+
+
+def expert_style(rng) -> Style:
+    return Style(speed=rng.uniform(0.009, 0.013), approach_h=rng.uniform(0.06, 0.10),
+                 carry_h=rng.uniform(0.18, 0.21), noise=rng.uniform(0.0006, 0.0012),
+                 grasp_wait=int(rng.integers(4, 7)), release_wait=int(rng.integers(3, 6)),
+                 place_dx=rng.uniform(-0.01, 0.01), place_dy=rng.uniform(-0.02, 0.02),
+                 push_z=rng.uniform(0.035, 0.045))
+
+
+def lay_style(rng) -> Style:
+    """Lay users are slower, noisier and wait longer, even when they do it right."""
+    s = expert_style(rng)
+    s.speed *= rng.uniform(0.6, 0.85)
+    s.noise *= rng.uniform(1.5, 2.5)
+    s.grasp_wait += int(rng.integers(1, 5))
+    s.release_wait += int(rng.integers(1, 4))
+    return s
+
+
+class Demonstrator:
+    """A scripted teleoperator: a waypoint controller written as a generator of actions.
+
+    It steers the controller's target pose (as a human steers a SpaceMouse
+    cursor) and decides from the simulator state when a waypoint is reached.
+    errors: {subtask index: error kind}; stop_after: number of subtasks attempted.
+    After running, `events` lists (step, text) for figures and `outcome` per subtask.
+    """
+
+    def __init__(self, env: DrawerEnv, rng, style: Style, errors=None, stop_after=3):
+        self.env, self.rng, self.s = env, rng, style
+        self.errors = dict(errors or {})
+        self.stop_after = stop_after
+        self.grip = -1.0
+        self.ou = np.zeros(3)
+        self.t = 0
+        self.events = []
+        self.gave_up = False
+
+    # ---- low-level motion -------------------------------------------------
+    def action(self, goal, yaw=None, speed=None, shake=0.0):
+        """One action moving the target toward `goal` (and yaw), plus smooth noise."""
+        env, s = self.env, self.s
+        speed = s.speed if speed is None else speed
+        tpos, tR = env.target_pose()
+        d = np.asarray(goal, dtype=float) - tpos
+        n = np.linalg.norm(d)
+        step = d * min(1.0, speed / n) if n > 1e-9 else np.zeros(3)
+        # smooth noise: the target follows the nominal path plus an Ornstein-Uhlenbeck offset
+        # (the offset, not its sum, is what the hand shows, so it never drifts away)
+        sigma = s.noise + shake
+        ou_prev = self.ou
+        self.ou = 0.85 * self.ou + sigma * self.rng.normal(size=3)
+        a = np.zeros(7)
+        a[:3] = (step + self.ou - ou_prev) / env.POS_SCALE
+        # keep the gripper pointing down; turn about the vertical toward `yaw`
+        tilt_err = np.cross(tR[:, 2], [0.0, 0.0, -1.0])
+        a[3:5] = 0.5 * tilt_err[:2] / env.ROT_SCALE
+        if yaw is not None:
+            e = wrap(yaw - np.arctan2(tR[1, 0], tR[0, 0]))
+            a[5] = np.clip(0.5 * e, -0.08, 0.08) / env.ROT_SCALE
+        if shake:
+            a[3:6] += shake * 20 * self.rng.normal(size=3)
+        a[:6] = np.clip(a[:6], -1, 1)
+        a[6] = self.grip
+        self.t += 1
+        return a
+
+    def move(self, goal, yaw=None, tol=0.008, speed=None, max_steps=120):
+        """Go to `goal` (array or callable returning one); True once the hand is within tol."""
+        for _ in range(max_steps):
+            g = goal() if callable(goal) else goal
+            pos, R = self.env.eef_pose()
+            yaw_ok = yaw is None or abs(wrap(yaw - np.arctan2(R[1, 0], R[0, 0]))) < 0.06
+            if np.linalg.norm(g - pos) < tol and yaw_ok:
+                return True
+            yield self.action(g, yaw, speed)
+        return False
+
+    def hold(self, n, shake=0.0):
+        """Stay put for n steps (with shaky wandering when shake > 0)."""
+        tpos, _ = self.env.target_pose()
+        for _ in range(n):
+            yield self.action(tpos, None, shake=shake)
+
+    def hesitate(self):
+        """A lay user's long hesitation: 1-2 s of shaky wandering around where it stopped."""
+        self.events.append((self.t, "hesitation"))
+        center, _ = self.env.target_pose()
+        for _ in range(int(self.rng.integers(25, 45))):
+            yield self.action(center, None, speed=0.01, shake=0.003)
+
+    def done(self, j):
+        return self.env.subtasks_done()[SUBTASKS[j]]
+
+    # ---- the three subtasks ------------------------------------------------
+    def script(self):
+        for j, sub in enumerate((self.pick, self.place, self.close)):
+            if j >= self.stop_after or self.gave_up:
+                return
+            yield from sub()
+            if not self.done(j) and not self.gave_up:
+                self.gave_up = True  # a subtask that did not succeed ends the demo
+                self.events.append((self.t, f"{SUBTASKS[j]} failed; demo ends"))
+        # after the last subtask: back off a little so the fingers leave the drawer
+        if self.stop_after >= 3 and not self.gave_up:
+            pos, _ = self.env.eef_pose()
+            yield from self.move(pos + [-0.03, 0.0, 0.03], None, tol=0.01, max_steps=6)
+
+    def grasp_from_table(self, first_error=None):
+        """Hover over the broccoli, descend, close, lift. first_error injects a pick error."""
+        env, s, rng = self.env, self.s, self.rng
+        obj, yaw, _ = env.object_pose()
+        g_yaw = wrap_half(yaw)
+        hover = lambda: env.object_pose()[0] + [0.0, 0.0, s.approach_h]  # noqa: E731
+        if first_error == "hesitation":
+            start, _ = env.eef_pose()
+            yield from self.move(lambda: 0.5 * (start + hover()), g_yaw, tol=0.02)
+            yield from self.hesitate()
+        if first_error == "pushed_object":
+            yield from self.shove_object()
+            obj, yaw, _ = env.object_pose()
+            g_yaw = wrap_half(yaw)
+        yield from self.move(hover, g_yaw, tol=0.012)
+        if first_error == "missed_grasp":
+            yield from self.grasp_air(g_yaw)
+            obj, yaw, _ = env.object_pose()
+            g_yaw = wrap_half(yaw)
+            yield from self.move(hover, g_yaw, tol=0.012)
+        obj, _, _ = env.object_pose()
+        grasp = obj + [0.0, 0.0, rng.uniform(-0.002, 0.008)]
+        yield from self.move(grasp, g_yaw, tol=0.005, speed=0.6 * s.speed)
+        self.grip = 1.0
+        yield from self.hold(s.grasp_wait)
+        pos, _ = env.eef_pose()
+        yield from self.move(np.array([pos[0], pos[1], s.carry_h]), None, tol=0.015)
+
+    def grasp_air(self, g_yaw):
+        """missed_grasp: close on air (too high, or beside the broccoli along its length), lift, reopen."""
+        env, rng = self.env, self.rng
+        obj, yaw, _ = env.object_pose()
+        if rng.random() < 0.5:
+            wrong = obj + [0.0, 0.0, rng.uniform(0.045, 0.06)]
+        else:
+            side = rng.choice([-1.0, 1.0]) * rng.uniform(0.055, 0.065)
+            wrong = obj + side * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        self.events.append((self.t, "missed_grasp"))
+        yield from self.move(wrong, g_yaw, tol=0.006, speed=0.6 * self.s.speed)
+        self.grip = 1.0
+        yield from self.hold(self.s.grasp_wait)
+        pos, _ = env.eef_pose()
+        yield from self.move(pos + [0.0, 0.0, rng.uniform(0.05, 0.08)], None, tol=0.012)
+        yield from self.hold(int(rng.integers(3, 8)))  # notices the gripper is empty
+        self.grip = -1.0
+        yield from self.hold(self.s.release_wait)
+
+    def shove_object(self):
+        """pushed_object: a wrong, low approach from the side that pushes the broccoli away."""
+        env, rng = self.env, self.rng
+        obj, yaw, _ = env.object_pose()
+        u = rng.choice([-1.0, 1.0]) * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        low = 0.02
+        start = obj - 0.09 * u
+        start[2] = low
+        self.events.append((self.t, "pushed_object"))
+        self.grip = 1.0
+        yield from self.move(start + [0, 0, 0.08], None, tol=0.015)
+        yield from self.move(start, None, tol=0.008)
+        end = obj + rng.uniform(0.05, 0.08) * u
+        end[2] = low
+        yield from self.move(end, None, tol=0.01, speed=0.8 * self.s.speed)
+        pos, _ = env.eef_pose()
+        yield from self.move(pos + [0.0, 0.0, 0.08], None, tol=0.015)
+        self.grip = -1.0
+        yield from self.hold(self.s.release_wait)
+
+    def pick(self):
+        yield from self.grasp_from_table(first_error=self.errors.get(0))
+        self.events.append((self.t, "pick done" if self.done(0) else "pick not done"))
+
+    def release_point(self):
+        """Over the part of the open drawer that sticks out of the cabinet."""
+        h = self.env.handle_pos()
+        x_in = 0.5 * (h[0] + 0.006 + robot.CAB_FRONT_X) + self.s.place_dx
+        return np.array([x_in, h[1] + self.s.place_dy, self.s.carry_h])
+
+    def place(self, _retry=False):
+        env, s, rng = self.env, self.s, self.rng
+        err = None if _retry else self.errors.get(1)
+        start, _ = env.eef_pose()
+        if err in ("dropped", "hesitation"):
+            frac = rng.uniform(0.3, 0.45) if err == "dropped" else 0.5
+            yield from self.move(lambda: start + frac * (self.release_point() - start), None, tol=0.02)
+            if err == "hesitation":
+                yield from self.hesitate()
+            else:
+                self.events.append((self.t, "dropped"))
+                self.grip = -1.0
+                yield from self.hold(int(rng.integers(8, 14)))  # watches it fall
+                yield from self.recover_from_table()
+                return
+        if err == "placed_outside":
+            yield from self.put_beside_cabinet()
+            return
+        yield from self.move(self.release_point, None, tol=0.015)
+        # lower until the broccoli's bottom is ~1 cm above the drawer floor
+        obj, _, _ = env.object_pose()
+        pos, _ = env.eef_pose()
+        above_obj = pos[2] - obj[2]
+        rp = self.release_point()
+        rp[2] = env.tray_pos()[2] + robot.OBJ_HALF[2] + 0.01 + above_obj
+        yield from self.move(rp, None, tol=0.008, speed=0.7 * s.speed)
+        self.grip = -1.0
+        yield from self.hold(s.release_wait)
+        pos, _ = env.eef_pose()
+        yield from self.move(np.array([pos[0], pos[1], s.carry_h]), None, tol=0.015)
+        self.events.append((self.t, "place done" if self.done(1) else "place not done"))
+
+    def put_beside_cabinet(self):
+        """placed_outside: lowers and releases the broccoli on the table next to the cabinet."""
+        env, s, rng = self.env, self.s, self.rng
+        h = env.handle_pos()
+        spot = np.array([h[0] + rng.uniform(0.02, 0.08), robot.CAB_Y + rng.uniform(0.17, 0.2), s.carry_h])
+        self.events.append((self.t, "placed_outside"))
+        yield from self.move(spot, None, tol=0.015)
+        obj, _, _ = env.object_pose()
+        pos, _ = env.eef_pose()
+        spot[2] = robot.OBJ_HALF[2] + 0.012 + (pos[2] - obj[2])
+        yield from self.move(spot, None, tol=0.008, speed=0.7 * s.speed)
+        self.grip = -1.0
+        yield from self.hold(s.release_wait)
+        pos, _ = env.eef_pose()
+        yield from self.move(pos + [0.0, 0.0, 0.08], None, tol=0.015)
+        yield from self.hold(int(rng.integers(4, 10)))  # realises the mistake
+        yield from self.recover_from_table()
+
+    def recover_from_table(self):
+        """After the broccoli ended on the table: re-pick and place it (or give up)."""
+        _, _, tilt = self.env.object_pose()
+        if tilt > 0.35 or self.rng.random() < 0.35:
+            self.gave_up = True
+            self.events.append((self.t, "gives up"))
+            return
+        self.events.append((self.t, "recovers: re-picks"))
+        yield from self.grasp_from_table()
+        if self.env.subtask_signals()["pick"]:
+            yield from self.place(_retry=True)
+
+    def close(self):
+        env, s, rng = self.env, self.s, self.rng
+        err = self.errors.get(2)
+        h = env.handle_pos()
+        pre = np.array([h[0] - 0.045, h[1], s.carry_h])
+        self.grip = 1.0  # closed fingers push the drawer front
+        yield from self.move(pre, 0.0, tol=0.015)
+        pre[2] = s.push_z
+        yield from self.move(pre, 0.0, tol=0.008)
+        if err == "hesitation":
+            yield from self.hesitate()
+            yield from self.move(pre, 0.0, tol=0.01)
+        push = np.array([robot.CAB_FRONT_X - 0.006, h[1], s.push_z])
+        push_speed = 0.8 * s.speed
+        if err == "partial_close":
+            self.events.append((self.t, "partial_close"))
+            open0 = env.drawer_opening()
+            stop_at = open0 * rng.uniform(0.35, 0.6)
+            for _ in range(100):
+                if env.drawer_opening() < stop_at:
+                    break
+                yield self.action(push, 0.0, push_speed)
+            pos, _ = env.eef_pose()
+            yield from self.move(pos + [-0.03, 0.0, 0.06], 0.0, tol=0.012)
+            yield from self.hold(int(rng.integers(4, 10)))
+            if rng.random() < 0.4:
+                self.gave_up = True
+                self.events.append((self.t, "gives up"))
+                return
+            self.events.append((self.t, "recovers: pushes again"))
+            h = env.handle_pos()
+            pre = np.array([h[0] - 0.04, h[1], s.push_z])
+            yield from self.move(pre, 0.0, tol=0.01)
+        shut_for = 0
+        for _ in range(150):
+            shut_for = shut_for + 1 if env.drawer_opening() < env.CLOSED_TOL else 0
+            if env.drawer_opening() < 0.003 or shut_for > 4:
+                break
+            yield self.action(push, 0.0, push_speed)
+        yield from self.hold(2)
+
+
+# ----------------------------------------------------------------------------
+# recording
+# ----------------------------------------------------------------------------
+def subtask_bounds(signals, T):
+    """[start, end) of each subtask from the first rise of its signal (MimicGen's convention)."""
+    bounds, start = [], 0
+    for name in SUBTASKS:
+        s = np.asarray(signals[name])
+        hits = np.flatnonzero(s[start:] > 0)
+        end = start + int(hits[0]) + 1 if len(hits) else T
+        bounds.append((start, end))
+        start = min(end, T)
+    return bounds
+
+
+def record(env: DrawerEnv, demo: Demonstrator, seed: int, with_images: bool):
+    """Run one demonstrator episode; return arrays in the HDF5 layout, or None if nothing was done."""
+    obs = env.reset(seed=seed)
+    rows = {k: [] for k in ("actions", "states", "rewards", "dones")}
+    obs_rows = {k: [] for k in obs}
+    sig_rows = {k: [] for k in SUBTASKS}
+    info = {"success": False}
+    for action in demo.script():
+        for k, v in obs.items():
+            obs_rows[k].append(v)
+        for k, v in env.subtask_signals().items():
+            sig_rows[k].append(v)
+        rows["states"].append(env.get_state())
+        rows["actions"].append(action)
+        obs, r, _, info = env.step(action)
+        rows["rewards"].append(r)
+        rows["dones"].append(int(info["success"]))
+        if len(rows["actions"]) >= MAX_STEPS:
+            demo.gave_up = True
+            break
+    T = len(rows["actions"])
+    out = {k: np.asarray(v) for k, v in rows.items()}
+    out["actions"] = out["actions"].astype(np.float32)
+    out["obs"] = {k: np.asarray(v, dtype=np.uint8 if k in IMAGE_KEYS else np.float32) for k, v in obs_rows.items()}
+    out["signals"] = {k: np.asarray(v, dtype=np.int64) for k, v in sig_rows.items()}
+    out["T"] = T
+    out["success"] = bool(info["success"])
+    return out
+
+
+def label(rec, demo: Demonstrator):
+    """gt_subtask_good and gt_errors from what was injected and what the predicates saw."""
+    good, errs = [], []
+    bounds = subtask_bounds(rec["signals"], rec["T"])
+    attempted_until = rec["T"]
+    for j, name in enumerate(SUBTASKS):
+        start, end = bounds[j]
+        reached = bool(np.any(rec["signals"][name][start:end]))
+        if j >= demo.stop_after or start >= attempted_until or (start >= rec["T"] - 1 and not reached):
+            good.append(-1)
+            errs.append("")
+            continue
+        if j in demo.errors:
+            good.append(0)
+            errs.append(demo.errors[j])
+        elif not reached:
+            good.append(0)
+            errs.append("failed")
+        else:
+            good.append(1)
+            errs.append("")
+        if not reached:
+            attempted_until = end  # nothing after a failed subtask was attempted
+    return np.array(good, dtype=np.int64), errs
+
+
+def lay_plan(n_lay, rng):
+    """Which subtasks each lay user gets wrong, with which error, and where incomplete demos stop.
+
+    About a third of the lay demos have two bad subtasks, the rest one (30 demos -> ~40 bad
+    subtasks, so --rho 40 is the natural setting later); about a fifth stop early.
+    """
+    singles = [(0,), (1,), (2,)]
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    n_two = round(n_lay / 3)
+    specs = [pairs[i % 3] for i in range(n_two)] + [singles[i % 3] for i in range(n_lay - n_two)]
+    rng.shuffle(specs)
+    counters = {j: int(rng.integers(len(k))) for j, k in ERROR_KINDS.items()}
+    plan = []
+    for i, bad in enumerate(specs):
+        errors = {}
+        for j in bad:
+            errors[j] = ERROR_KINDS[j][counters[j] % len(ERROR_KINDS[j])]
+            counters[j] += 1
+        stop_after = 3
+        if max(bad) < 2 and rng.random() < 0.4:  # an incomplete demo: stops after its bad subtask
+            stop_after = max(bad) + 1
+        plan.append((errors, stop_after))
+    return plan
+
+
+# ----------------------------------------------------------------------------
+# writing and figures
+# ----------------------------------------------------------------------------
+def write_hdf5(path, demos, env_args):
+    import h5py
+
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            data = f.create_group("data")
+            data.attrs["total"] = int(sum(d["T"] for d in demos))
+            data.attrs["env_args"] = json.dumps(env_args)
+            data.attrs["subtask_names"] = json.dumps(SUBTASKS)
+            for i, d in enumerate(demos):
+                g = data.create_group(f"demo_{i}")
+                g.attrs["num_samples"] = int(d["T"])
+                g.attrs["operator"] = d["operator"]
+                g.attrs["gt_subtask_good"] = d["good"]
+                g.attrs["gt_errors"] = json.dumps(d["errors"])
+                g.attrs["seed"] = int(d["seed"])
+                g.attrs["events"] = json.dumps(d["events"])
+                g.create_dataset("actions", data=d["actions"])
+                g.create_dataset("states", data=d["states"])
+                g.create_dataset("rewards", data=d["rewards"].astype(np.float64))
+                g.create_dataset("dones", data=d["dones"].astype(np.int64))
+                for k, v in d["obs"].items():
+                    kw = dict(compression="gzip", compression_opts=4) if k in IMAGE_KEYS else {}
+                    g.create_dataset(f"obs/{k}", data=v, **kw)
+                for k, v in d["signals"].items():
+                    g.create_dataset(f"datagen_info/subtask_term_signals/{k}", data=v)
+            m = f.create_group("mask")
+            m.create_dataset("expert", data=np.array([f"demo_{i}" for i, d in enumerate(demos)
+                                                      if d["operator"] == "expert"], dtype="S"))
+            m.create_dataset("lay", data=np.array([f"demo_{i}" for i, d in enumerate(demos)
+                                                   if d["operator"] == "lay"], dtype="S"))
+
+
+def plot_paths(demos, path):
+    """End-effector paths seen from above and from the side: expert grey, lay blue, bad subtasks red."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
+    for d in demos:
+        p = d["obs"]["robot0_eef_pos"]
+        bounds = subtask_bounds(d["signals"], d["T"])
+        for j, (a, b) in enumerate(bounds):
+            if a >= b:
+                continue
+            seg = p[a:min(b + 1, d["T"])]
+            if d["operator"] == "expert":
+                kw = dict(color="0.6", lw=0.7, alpha=0.6, zorder=1)
+            elif d["good"][j] == 0:
+                kw = dict(color="tab:red", lw=1.3, alpha=0.9, zorder=3)
+            else:
+                kw = dict(color="tab:blue", lw=0.9, alpha=0.7, zorder=2)
+            axes[0].plot(seg[:, 1], seg[:, 0], **kw)
+            axes[1].plot(seg[:, 0], seg[:, 2], **kw)
+    # scene outlines in the top view
+    ax = axes[0]
+    cy, hw = robot.CAB_Y, robot.DRAWER_WID / 2 + 0.02
+    ax.add_patch(plt.Rectangle((cy - hw, robot.CAB_FRONT_X), 2 * hw, robot.DRAWER_LEN + 0.05, fill=False,
+                               ec="saddlebrown", lw=1.5, label="cabinet"))
+    ax.add_patch(plt.Rectangle((DrawerEnv.OBJ_Y[0], DrawerEnv.OBJ_X[0]), np.ptp(DrawerEnv.OBJ_Y), np.ptp(DrawerEnv.OBJ_X),
+                               fill=False, ec="green", ls="--", lw=1.2, label="broccoli start region"))
+    ax.plot([], [], color="0.6", label="expert")
+    ax.plot([], [], color="tab:blue", label="lay, good subtask")
+    ax.plot([], [], color="tab:red", label="lay, bad subtask")
+    ax.set_xlabel("y (m)")
+    ax.set_ylabel("x (m, away from the robot)")
+    ax.invert_xaxis()
+    ax.set_aspect("equal")
+    ax.set_title("Top view of the hand paths")
+    ax.legend(loc="lower left", fontsize=8)
+    axes[1].set_xlabel("x (m)")
+    axes[1].set_ylabel("z (m)")
+    axes[1].set_title("Side view (drawer on the right)")
+    axes[1].axhline(0, color="k", lw=0.8)
+    fig.suptitle(f"01_collect: {sum(d['operator'] == 'expert' for d in demos)} expert and "
+                 f"{sum(d['operator'] == 'lay' for d in demos)} lay demonstrations; "
+                 f"bad subtasks (ground truth) in red")
+    save_figure(fig, path)
+
+
+def plot_frames(env, demo, path, n=8):
+    """A filmstrip of one lay demo, replayed from its `states`, with its subtask labels."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    T = demo["T"]
+    idx = np.linspace(0, T - 1, n).astype(int)
+    bounds = subtask_bounds(demo["signals"], T)
+    fig, axes = plt.subplots(1, n, figsize=(2.1 * n, 2.9))
+    for ax, t in zip(axes, idx):
+        env.set_state(demo["states"][t])
+        ax.imshow(env.render("agentview", 160))
+        j = next((j for j, (a, b) in enumerate(bounds) if a <= t < b), 2)
+        g = demo["good"][j]
+        tag = {1: "good", 0: "BAD: " + demo["errors"][j], -1: "not attempted"}[int(g)]
+        ax.set_title(f"t={t}  {SUBTASKS[j]}\n{tag}", fontsize=8, color="tab:red" if g == 0 else "k")
+        ax.axis("off")
+    ev = "; ".join(f"{t}: {e}" for t, e in demo["events"])
+    fig.suptitle(f"A lay demonstration (agentview, replayed from states). Events: {ev}", fontsize=8)
+    save_figure(fig, path)
+
+
+# ----------------------------------------------------------------------------
+# the stage
+# ----------------------------------------------------------------------------
+def build_parser():
+    p = argparse.ArgumentParser(
+        description="Stage 01: collect expert and simulated lay-user demonstrations of the drawer task "
+                    "into a robomimic-layout HDF5 (data/demos.hdf5).")
+    p.add_argument("--n-expert", type=int, default=40, help="number of expert demos (successful ones kept)")
+    p.add_argument("--n-lay", type=int, default=30, help="number of lay-user demos (each with >= 1 bad subtask)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
+    p.add_argument("--obs", default="lowdim", help="'lowdim' or 'image' (adds two 84x84 camera streams)")
+    p.add_argument("--out", default="data/demos.hdf5", help="output HDF5 file")
+    p.add_argument("--figures", default="figures", help="folder for collect_paths.png and collect_frames.png "
+                                                        "('' to skip figures)")
+    p.add_argument("--image-size", type=int, default=84, help="camera image size with --obs image")
+    return p
+
+
+def main(args):
+    if args.n_expert < 0 or args.n_lay < 0:
+        raise UserError(f"--n-expert {args.n_expert} / --n-lay {args.n_lay}: counts must be >= 0")
+    if args.n_expert + args.n_lay == 0:
+        raise UserError("--n-expert and --n-lay are both 0: nothing to collect")
+    if args.obs not in ("lowdim", "image"):
+        raise UserError(f"--obs {args.obs!r} is unknown: use 'lowdim' or 'image'")
+    if args.image_size < 16:
+        raise UserError(f"--image-size {args.image_size} is too small: use >= 16 (the paper uses 84)")
+    check_writable(args.out)
+    if args.figures:
+        check_writable(os.path.join(args.figures, "collect_paths.png"))
+
+    env = DrawerEnv(obs=args.obs, seed=args.seed, image_size=args.image_size)
+    root = np.random.default_rng(args.seed)
+    plan = lay_plan(args.n_lay, np.random.default_rng(root.integers(2**31)))
+    ep_seeds = iter(root.integers(2**31, size=10 * (args.n_expert + args.n_lay) + 100))
+    demos, expert_tries, expert_ok = [], 0, 0
+    t0 = time.time()
+    bar = tqdm(total=args.n_expert + args.n_lay, desc="collecting", unit="demo")
+    while sum(d["operator"] == "expert" for d in demos) < args.n_expert:
+        seed = int(next(ep_seeds))
+        rng = np.random.default_rng(seed)
+        demo = Demonstrator(env, rng, expert_style(rng))
+        rec = record(env, demo, seed, args.obs == "image")
+        expert_tries += 1
+        if expert_tries > 3 * args.n_expert + 10:
+            raise UserError(f"the expert failed {expert_tries - expert_ok} of {expert_tries} episodes: "
+                            "the environment is broken (run the tests: make test)")
+        if not rec["success"]:
+            continue  # like robomimic's expert sets, only successful expert demos are kept
+        expert_ok += 1
+        rec.update(operator="expert", good=np.ones(3, np.int64), errors=[""] * 3, seed=seed, events=demo.events)
+        demos.append(rec)
+        bar.update(1)
+    for errors, stop_after in plan:
+        seed = int(next(ep_seeds))
+        rng = np.random.default_rng(seed)
+        demo = Demonstrator(env, rng, lay_style(rng), errors=errors, stop_after=stop_after)
+        rec = record(env, demo, seed, args.obs == "image")
+        good, errs = label(rec, demo)
+        rec.update(operator="lay", good=good, errors=errs, seed=seed, events=demo.events)
+        demos.append(rec)
+        bar.update(1)
+    bar.close()
+    elapsed = time.time() - t0
+
+    write_hdf5(args.out, demos, env.env_args())
+
+    # ---- summary ---------------------------------------------------------
+    steps = sum(d["T"] for d in demos)
+    lay = [d for d in demos if d["operator"] == "lay"]
+    kinds = Counter(e for d in lay for e, g in zip(d["errors"], d["good"]) if g == 0)
+    n_bad = sum(int((d["good"] == 0).sum()) for d in lay)
+    n_never = sum(int((d["good"] == -1).sum()) for d in lay)
+    exp_T = [d["T"] for d in demos if d["operator"] == "expert"]
+    print(f"wrote {args.out}: {len(demos)} demos ({args.n_expert} expert, {len(lay)} lay), {steps} steps "
+          f"in {elapsed:.1f} s ({steps / max(elapsed, 1e-9):.0f} steps/s incl. scripting)")
+    if exp_T:
+        print(f"expert: success {expert_ok}/{expert_tries} = {expert_ok / expert_tries:.1%} of episodes; "
+              f"length {np.mean(exp_T):.0f} +- {np.std(exp_T):.0f} steps (min {min(exp_T)}, max {max(exp_T)})")
+    if lay:
+        print(f"lay: {n_bad} bad subtasks, {n_never} never attempted, "
+              f"{sum(int((d['good'] == -1).any()) for d in lay)} incomplete demos, "
+              f"{sum(d['success'] for d in lay)} of {len(lay)} finish the task; bad subtasks by kind:")
+        for k, v in sorted(kinds.items()):
+            print(f"    {k:16s} {v}")
+    if args.figures:
+        plot_paths(demos, os.path.join(args.figures, "collect_paths.png"))
+        print(f"wrote {os.path.join(args.figures, 'collect_paths.png')}")
+        shown = next((d for d in lay if "missed_grasp" in d["errors"] or "dropped" in d["errors"]),
+                     lay[0] if lay else None)
+        if shown is not None:
+            try:
+                plot_frames(env, shown, os.path.join(args.figures, "collect_frames.png"))
+                print(f"wrote {os.path.join(args.figures, 'collect_frames.png')}")
+            except Exception as e:  # no OpenGL: the dataset is still complete
+                print(f"skipped collect_frames.png: rendering failed ({e.__class__.__name__}: {e})")
+    env.close()
+    return demos
+
+
+if __name__ == "__main__":
+    run_cli(main, build_parser())
