@@ -79,6 +79,15 @@ def window_indices(ends, To: int, Tp: int):
     return np.concatenate(state), np.concatenate(obs), np.concatenate(act)
 
 
+def collection_seeds(path) -> list:
+    """The env seeds of the collected demos (attr `seed`, when 01_collect.py wrote it), so 06 can keep
+    its evaluation seeds disjoint from them."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return [int(g.attrs["seed"]) for n, g in f["data"].items() if n.startswith("demo_") and "seed" in g.attrs]
+
+
 def load_training_data(args):
     mask = load_npz(args.mask, "04_score.py", MASK_KEYS)
     D = load_demos(args.data, obs_keys=LOWDIM_KEYS)
@@ -99,7 +108,7 @@ def load_training_data(args):
     ops = [d["operator"] for d in D["demos"]]
     ref = lengths[[o == "expert" for o in ops]] if "expert" in ops else lengths
     return dict(O=O, A=A, step_weight=step_weight, ends=np.cumsum(lengths), mask=mask, env_args=D["env_args"],
-                subtask_names=D["subtask_names"], step_limit=int(2 * np.median(ref)), n_demos=len(lengths))
+                subtask_names=D["subtask_names"], collection_seeds=collection_seeds(args.data), step_limit=int(2 * np.median(ref)), n_demos=len(lengths))
 
 
 def main(args):
@@ -126,8 +135,8 @@ def main(args):
     state_rows, obs_rows, act_rows, beta, elem_w = (x[keep] for x in (state_rows, obs_rows, act_rows, beta, elem_w))
 
     # Normalisation to [-1, 1], fitted on the kept data only.
-    kept_rows = np.unique(np.concatenate([obs_rows.ravel(), act_rows[elem_w > 0]]))
-    obs_norm, act_norm = Normalizer.fit(O[kept_rows]), Normalizer.fit(A[kept_rows])
+    obs_norm = Normalizer.fit(O[np.unique(obs_rows)])
+    act_norm = Normalizer.fit(A[np.unique(act_rows[elem_w > 0])])
     policy = DiffusionPolicy(cfg, obs_norm, act_norm).to(device)
     ema = EMA(policy)
 
@@ -142,7 +151,7 @@ def main(args):
         opt, lambda n: min(1.0, (n + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))
 
     curve, t0, running = [], time.time(), None
-    bar = tqdm(range(args.steps), desc=f"train {data['mask']['method']}", dynamic_ncols=True)
+    bar = tqdm(range(args.steps), desc=f"train {data['mask']['method']}", dynamic_ncols=True, mininterval=1.0)
     for n in bar:
         b = torch.randint(0, M, (min(args.batch_size, M),), device=device, generator=gen)
         obs, act, w = Ot[obs_rows_t[b]], At[act_rows_t[b]], elem_w_t[b]
@@ -163,7 +172,8 @@ def main(args):
     mask = data["mask"]
     meta = dict(mask_method=str(mask["method"]), rho=int(mask["rho"]), seed=int(args.seed), steps=int(args.steps),
                 batch_size=int(args.batch_size), lr=float(args.lr), data=str(args.data), mask=str(args.mask),
-                env_args=data["env_args"], subtask_names=list(data["subtask_names"]), step_limit=data["step_limit"],
+                env_args=data["env_args"], subtask_names=list(data["subtask_names"]),
+                collection_seeds=data["collection_seeds"], step_limit=data["step_limit"],
                 n_samples_kept=int(M), n_samples_total=int(len(sw)), n_demos=int(data["n_demos"]),
                 train_time_s=float(train_time), final_loss=float(running), loss_curve=curve, device=str(device))
     save_torch(args.out, make_checkpoint(policy, ema, **meta))

@@ -1,0 +1,385 @@
+"""Stage 06: roll out a trained policy in the MuJoCo drawer task; the paper's result table.
+
+Paper: "Experiments and Results" -> "Simulation Results" (Table I), "Real-World
+Results" (Table II: success of each subtask and of the full task), "Tuning
+Hyperparameter rho" (Fig. 5).
+
+Three modes:
+  evaluate   --policy runs/policy_<m>_s<s>.pt --episodes 50 --out results/eval_<m>_s<s>.json
+             Batched rollouts: all episodes' environments step in one process and the
+             network is called once per action chunk for all of them. Evaluation seeds
+             are 10_000 + episode, checked to be disjoint from the collection seeds.
+             A subtask counts only in order: pick; place after pick; close after place.
+             The full task is the environment's success (pick, place, drawer shut over the
+             released broccoli). --video PATH.gif also records episode 0.
+  summarize  --summarize results/   -> results/table.md (methods x subtasks, mean +- std over
+             seeds, number of seeds) and figures/success.png
+  rho sweep  --rho-sweep results/rho/ --out figures/rho_sweep.png  (evals named
+             eval_gib_rho<r>_s<s>.json): full-task success against rho
+
+Reads:  runs/policy_*.pt (05_train_policy.py) or results/*.json (this stage)
+Writes: results/eval_<method>_s<seed>.json, results/table.md, figures/success.png,
+        figures/rho_sweep.png, optionally a GIF
+
+Examples:
+    python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 50 --out results/eval_gib_s0.json
+    python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 4 --out /tmp/e.json --video figures/rollout_gib.gif
+    python 06_eval.py --summarize results/
+    python 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from gib.io import UserError, atomic_path, check_writable, require_file, run_cli, save_figure, save_json
+
+EVAL_SEED_BASE = 10_000
+METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
+METHOD_LABEL = {"all": "All data", "oracle": "Oracle masked", "oracle_subtask": "Oracle (subtask) masked",
+                "bed": "BED masked", "deminf": "DemInf masked", "lof": "LOF masked", "gib": "GiB masked"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description="Evaluate a policy in the drawer task, or summarise evaluations.",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--policy", help="checkpoint from 05_train_policy.py")
+    p.add_argument("--episodes", type=int, default=50, help="number of evaluation episodes")
+    p.add_argument("--out", help="evaluate: results JSON (default results/eval_<method>_s<seed>.json); "
+                                 "--rho-sweep: the figure (default figures/rho_sweep.png)")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="step limit per episode (default: the checkpoint's, 2x the median expert demo length)")
+    p.add_argument("--ddim-steps", type=int, default=None, help="sampler steps (default: the checkpoint's, 10)")
+    p.add_argument("--video", default=None, help="also write a GIF of episode 0 to this path")
+    p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--summarize", metavar="DIR", help="summarise DIR/eval_*_s*.json into DIR/table.md and --figure")
+    p.add_argument("--figure", default="figures/success.png", help="--summarize: the bar chart to write")
+    p.add_argument("--rho-sweep", metavar="DIR", help="plot full-task success against rho from DIR/eval_gib_rho*_s*.json")
+    return p
+
+
+# ----------------------------------------------------------------------------
+# evaluation
+# ----------------------------------------------------------------------------
+def obs_vector(obs: dict, keys) -> np.ndarray:
+    return np.concatenate([np.asarray(obs[k], np.float32).ravel() for k in keys])
+
+
+class OrderedProgress:
+    """Subtasks counted in order: subtask j counts once its predicate holds after subtask j-1 was counted."""
+
+    def __init__(self, names):
+        self.names = list(names)
+        self.reached = 0  # number of subtasks done in order
+
+    def update(self, signals: dict):
+        while self.reached < len(self.names) and signals.get(self.names[self.reached], 0):
+            self.reached += 1
+
+    def done(self):
+        return [j < self.reached for j in range(len(self.names))]
+
+
+def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frames=None, desc="eval"):
+    """Run len(seeds) episodes at once. Returns per-episode ordered subtask success (E, k),
+    full-task success (E,), episode lengths (E,)."""
+    from gib.env import DrawerEnv
+
+    cfg = policy.cfg
+    names = list(meta.get("subtask_names", DrawerEnv.SUBTASK_NAMES))
+    envs = [DrawerEnv.from_env_args(meta["env_args"], seed=int(s), obs="lowdim") for s in seeds]
+    first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds)]
+    dim = obs_vector(first[0], cfg.obs_keys).shape[0]
+    if dim != cfg.obs_dim:
+        raise UserError(f"the policy expects {cfg.obs_dim} observation dims but the environment gives {dim}: "
+                        "retrain with 05_train_policy.py on data collected by this environment")
+    E, To, Ta = len(envs), cfg.obs_horizon, cfg.action_horizon
+    hist = np.stack([np.stack([obs_vector(o, cfg.obs_keys)] * To) for o in first])  # (E, To, D), first obs repeated
+    progress = [OrderedProgress(names) for _ in envs]
+    success, steps, active = np.zeros(E, bool), np.zeros(E, int), np.ones(E, bool)
+    gen = torch.Generator(device=device).manual_seed(int(meta.get("seed", 0)))
+    if video_frames is not None:
+        video_frames.append((envs[0].render("agentview", 160), progress[0].done(), 0))
+    bar = tqdm(total=max_steps, desc=desc, dynamic_ncols=True, mininterval=1.0)
+    t = 0
+    while active.any() and t < max_steps:
+        idx = np.flatnonzero(active)
+        obs = torch.from_numpy(hist[idx]).to(device)
+        # one network call per chunk for all running episodes; execute actions To-1 .. To-1+Ta-1
+        chunk = policy.sample(obs, generator=gen, num_steps=ddim_steps)[:, To - 1:To - 1 + Ta].cpu().numpy()
+        for h in range(Ta):
+            for b, i in enumerate(idx):
+                if not active[i]:
+                    continue
+                o, _, done, info = envs[i].step(chunk[b, h])
+                progress[i].update(info["subtask_signals"])
+                hist[i] = np.roll(hist[i], -1, axis=0)
+                hist[i, -1] = obs_vector(o, cfg.obs_keys)
+                steps[i] += 1
+                if info["success"]:
+                    success[i] = True
+                if info["success"] or done or steps[i] >= max_steps:
+                    active[i] = False
+                if video_frames is not None and i == 0:
+                    video_frames.append((envs[0].render("agentview", 160), progress[0].done(), steps[0]))
+            t += 1
+            bar.update(1)
+            if not active.any() or t >= max_steps:
+                break
+        bar.set_postfix(running=int(active.sum()), success=int(success.sum()))
+    bar.close()
+    for env in envs:
+        env.close()
+    return np.array([p.done() for p in progress], bool), success, steps
+
+
+def write_gif(frames, path, names):
+    from PIL import Image, ImageDraw
+
+    images = []
+    for img, done, t in frames[::2]:
+        im = Image.fromarray(img).resize((320, 320), Image.NEAREST)
+        d = ImageDraw.Draw(im)
+        status = "  ".join(f"{n}:{'ok' if ok else '--'}" for n, ok in zip(names, done))
+        d.rectangle([0, 0, 320, 16], fill=(0, 0, 0))
+        d.text((4, 3), f"t={t:3d}  {status}", fill=(255, 255, 255))
+        images.append(im)
+    with atomic_path(path) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=100, loop=0)
+
+
+def eval_seeds(n, used) -> list:
+    """Episode e uses env seed 10_000 + e, skipping any seed a collected demo used."""
+    seeds, s = [], EVAL_SEED_BASE
+    while len(seeds) < n:
+        if s not in used:
+            seeds.append(s)
+        s += 1
+    return seeds
+
+
+def collection_seeds(meta) -> set:
+    return set(int(s) for s in meta.get("collection_seeds", []))
+
+
+def evaluate(args):
+    from gib.diffusion import load_policy, resolve_device
+
+    require_file(args.policy, "05_train_policy.py")
+    if args.episodes < 1:
+        raise UserError(f"--episodes {args.episodes} must be at least 1")
+    torch.set_num_threads(max(1, args.threads))
+    device = resolve_device(args.device)
+    try:
+        policy, meta = load_policy(args.policy, device)
+    except Exception as e:
+        raise UserError(f"{args.policy} is not a checkpoint of 05_train_policy.py ({e.__class__.__name__}): "
+                        "retrain it") from None
+    if meta.get("env_args", {}).get("env_name") != "GiBDrawer":
+        raise UserError(f"{args.policy} was trained on env {meta.get('env_args', {}).get('env_name')!r}, "
+                        "not the GiBDrawer task of 01_collect.py: only policies trained on its data can be rolled out")
+    out = args.out or f"results/eval_{meta['mask_method']}_s{meta['seed']}.json"
+    check_writable(out)
+    if args.video:
+        check_writable(args.video)
+    max_steps = args.max_steps or int(meta.get("step_limit", 400))
+    # evaluation seeds: disjoint from the seeds of the collected demonstrations
+    seeds = eval_seeds(args.episodes, collection_seeds(meta))
+    torch.manual_seed(int(meta["seed"]))
+    frames = [] if args.video else None
+    t0 = time.time()
+    sub, full, steps = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
+                               desc=f"eval {meta['mask_method']} s{meta['seed']}")
+    wall = time.time() - t0
+    names = list(meta.get("subtask_names", ["pick", "place", "close"]))
+    res = dict(subtask_success=[float(x) for x in sub.mean(0)], full_task_success=float(full.mean()),
+               episodes=int(args.episodes), seed=int(meta["seed"]), mask_method=str(meta["mask_method"]),
+               rho=int(meta.get("rho", -1)), subtask_names=names, max_steps=int(max_steps),
+               eval_seeds=[int(seeds[0]), int(seeds[-1])], mean_episode_steps=float(steps.mean()),
+               wall_s=float(wall), policy=str(args.policy), ddim_steps=int(args.ddim_steps or policy.cfg.num_infer_steps))
+    save_json(out, res)
+    print(f"wrote {out}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, res["subtask_success"]))
+          + f", full task {res['full_task_success']:.2f} over {args.episodes} episodes ({wall:.0f} s)")
+    if args.video:
+        write_gif(frames, args.video, names)
+        print(f"wrote {args.video} ({len(frames)} frames, episode 0, "
+              f"{'success' if full[0] else 'failure'})")
+    return res
+
+
+# ----------------------------------------------------------------------------
+# summary table (Table II analogue) and figures
+# ----------------------------------------------------------------------------
+def load_results(files):
+    rows = []
+    for f in files:
+        try:
+            r = json.loads(Path(f).read_text())
+            keys = ("subtask_success", "full_task_success", "episodes", "seed", "mask_method")
+            if not all(k in r for k in keys):
+                raise KeyError
+        except (json.JSONDecodeError, KeyError, UnicodeDecodeError):
+            raise UserError(f"{f} is not an evaluation of 06_eval.py (needs {list(keys)}): rerun 06_eval.py --policy ...") from None
+        r["_file"] = str(f)
+        rows.append(r)
+    return rows
+
+
+def method_sort_key(m):
+    return (METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER), m)
+
+
+def aggregate(rows):
+    """{method: dict(values (S, k+1), seeds, episodes)} with columns subtasks..., full task."""
+    by = {}
+    for r in rows:
+        by.setdefault(r["mask_method"], []).append(r)
+    out = {}
+    for m in sorted(by, key=method_sort_key):
+        rs = sorted(by[m], key=lambda r: r["seed"])
+        vals = np.array([list(r["subtask_success"]) + [r["full_task_success"]] for r in rs], float)
+        out[m] = dict(values=vals, seeds=[r["seed"] for r in rs], episodes=sorted({r["episodes"] for r in rs}))
+    return out
+
+
+def fmt(vals):
+    """mean +- std over seeds (sample std); a single seed has no spread to show."""
+    if len(vals) == 1:
+        return f"{vals[0]:.2f}"
+    return f"{vals.mean():.2f} ± {vals.std(ddof=1):.2f}"
+
+
+def table_markdown(agg, names) -> str:
+    cols = [n.capitalize() for n in names] + ["Full task"]
+    lines = ["| Method | " + " | ".join(cols) + " | Seeds | Episodes/seed |",
+             "|---|" + "---|" * len(cols) + "---|---|"]
+    for m, a in agg.items():
+        cells = [fmt(a["values"][:, c]) for c in range(a["values"].shape[1])]
+        lines.append(f"| {METHOD_LABEL.get(m, m)} | " + " | ".join(cells)
+                     + f" | {len(a['seeds'])} ({', '.join(str(s) for s in a['seeds'])}) | "
+                     + ", ".join(str(e) for e in a["episodes"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summarize(args):
+    d = Path(args.summarize)
+    if not d.is_dir():
+        raise UserError(f"--summarize {d}: not a folder of evaluations (run 06_eval.py --policy ... first)")
+    files = sorted(f for f in d.glob("eval_*_s*.json"))
+    if not files:
+        raise UserError(f"no {d}/eval_*_s*.json found: run 06_eval.py --policy runs/policy_<m>_s<s>.pt first")
+    table_path = d / "table.md"
+    check_writable(table_path)
+    check_writable(args.figure)
+    rows = load_results(files)
+    names = rows[0].get("subtask_names", ["pick", "place", "close"])
+    agg = aggregate(rows)
+    eps = sorted({r["episodes"] for r in rows})
+    text = ("Success rate of the Diffusion Policy trained on each mask (subtasks counted in order; "
+            f"mean ± std over seeds, {'/'.join(map(str, eps))} episodes per seed).\n\n" + table_markdown(agg, names))
+    with atomic_path(table_path) as tmp:
+        tmp.write_text(text)
+    plot_success(agg, names, args.figure, eps)
+    print(text, end="")
+    print(f"wrote {table_path} and {args.figure}")
+
+
+def plot_success(agg, names, path, eps):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = [n.capitalize() for n in names] + ["Full task"]
+    methods = list(agg)
+    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(methods), 4.2))
+    width = 0.8 / len(cols)
+    colors = plt.cm.Blues(np.linspace(0.35, 0.75, len(cols) - 1)).tolist() + ["#d62728"]
+    for c, (col, color) in enumerate(zip(cols, colors)):
+        x = np.arange(len(methods)) + (c - (len(cols) - 1) / 2) * width
+        v = [agg[m]["values"][:, c] for m in methods]
+        mean = [a.mean() for a in v]
+        err = [a.std(ddof=1) if len(a) > 1 else 0.0 for a in v]
+        ax.bar(x, mean, width, yerr=err, capsize=2, color=color, label=col, edgecolor="k", linewidth=0.4)
+        for xi, a in zip(x, v):  # each seed as a dot
+            ax.plot(np.full(len(a), xi), a, "k.", ms=3)
+    ax.set_xticks(np.arange(len(methods)))
+    ax.set_xticklabels([f"{METHOD_LABEL.get(m, m)}\n({len(agg[m]['seeds'])} seed{'s' if len(agg[m]['seeds']) > 1 else ''})"
+                        for m in methods], fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate")
+    ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)")
+    ax.legend(ncol=len(cols), fontsize=8, loc="upper left")
+    ax.grid(axis="y", alpha=0.3)
+    save_figure(fig, path)
+
+
+RHO_FILE = re.compile(r"eval_gib_rho(\d+)_s(\d+)\.json$")
+
+
+def rho_sweep(args):
+    d = Path(args.rho_sweep)
+    files = sorted(f for f in d.glob("eval_gib_rho*_s*.json") if RHO_FILE.search(f.name)) if d.is_dir() else []
+    if not files:
+        raise UserError(f"no {d}/eval_gib_rho<r>_s<s>.json found: run make rho-sweep (or 04-06 per rho) first")
+    out = args.out or "figures/rho_sweep.png"
+    check_writable(out)
+    rows = load_results(files)
+    by = {}
+    for f, r in zip(files, rows):
+        rho = int(RHO_FILE.search(f.name).group(1))
+        by.setdefault(rho, []).append(r)
+    rhos = sorted(by)
+    names = rows[0].get("subtask_names", ["pick", "place", "close"])
+    full = [np.array([r["full_task_success"] for r in by[x]]) for x in rhos]
+    sub = [np.array([r["subtask_success"] for r in by[x]]) for x in rhos]
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for j, n in enumerate(names):
+        ax.plot(rhos, [s[:, j].mean() for s in sub], "--", marker=".", alpha=0.6, label=f"{n} (in order)")
+    mean = np.array([a.mean() for a in full])
+    err = np.array([a.std(ddof=1) if len(a) > 1 else 0.0 for a in full])
+    ax.errorbar(rhos, mean, yerr=err, color="#d62728", marker="o", lw=2, capsize=3, label="full task")
+    for x, a in zip(rhos, full):
+        ax.plot(np.full(len(a), x), a, "k.", ms=4)
+    best = rhos[int(np.argmax(mean))]
+    ax.axvline(best, color="gray", ls=":", lw=1)
+    ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")
+    ax.set_ylabel("success rate")
+    nseeds = sorted({len(a) for a in full})
+    ax.set_title(rf"GiB: success against $\rho$ (best $\rho$={best}; {'/'.join(map(str, nseeds))} seed(s) per point)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, out)
+    for x, a in zip(rhos, full):
+        print(f"rho {x:3d}: full-task success {a.mean():.2f} over {len(a)} seed(s)")
+    print(f"wrote {out}")
+
+
+def main(args):
+    modes = [bool(args.policy), bool(args.summarize), bool(args.rho_sweep)]
+    if sum(modes) != 1:
+        raise UserError("give exactly one of --policy (evaluate), --summarize DIR or --rho-sweep DIR")
+    if args.summarize:
+        return summarize(args)
+    if args.rho_sweep:
+        return rho_sweep(args)
+    return evaluate(args)
+
+
+if __name__ == "__main__":
+    run_cli(main, build_parser())

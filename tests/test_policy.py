@@ -1,0 +1,219 @@
+"""Stages 05 and 06: Eq. (2) sample weighting, checkpoint, batched rollouts, summary table, rho sweep."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from gib.io import UserError, load_demos, save_npz
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def segment_rows(demo):
+    """Subtask index of each step from the term signals: a subtask ends at its first signal."""
+    T = len(demo["actions"])
+    seg = np.zeros(T, int)
+    for j, s in enumerate(["pick", "place"]):
+        sig = demo["signals"][s]
+        seg[(np.argmax(sig > 0) if sig.any() else T) + 1:] = j + 1
+    return seg
+
+
+def write_mask(h5, path, beta_fn, method="test"):
+    """A mask in the 04_score.py contract, beta from beta_fn(demo) -> (k,)."""
+    D = load_demos(h5)
+    N = len(D["demos"])
+    beta = np.array([beta_fn(d) for d in D["demos"]], np.int8)
+    sw = np.concatenate([b[segment_rows(d)].astype(np.float32) for b, d in zip(beta, D["demos"])])
+    ends = np.cumsum([len(d["actions"]) for d in D["demos"]])
+    save_npz(path, demo_names=np.array(D["demo_names"]), scores=np.zeros((N, 3)), beta=beta, step_weight=sw,
+             episode_ends=ends, d=np.zeros(len(sw)), rho=np.int64((beta == 0).sum()), method=np.array(method))
+    return sw
+
+
+def train_args(stage, data, mask, out, steps=3, seed=0):
+    return stage("05_train_policy").build_parser().parse_args(
+        ["--data", str(data), "--mask", str(mask), "--out", str(out), "--steps", str(steps), "--seed", str(seed),
+         "--down-dims", "16", "32", "--batch-size", "32", "--device", "cpu"])
+
+
+# ----------------------------------------------------------------------------
+# 05
+# ----------------------------------------------------------------------------
+def test_window_indices_by_hand(stage):
+    wi = stage("05_train_policy").window_indices
+    state, obs, act = wi(np.array([3, 5]), To=2, Tp=4)
+    np.testing.assert_array_equal(state, [0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(obs, [[0, 0], [0, 1], [1, 2], [3, 3], [3, 4]])
+    np.testing.assert_array_equal(act, [[0, 0, 1, 2], [0, 1, 2, 2], [1, 2, 2, 2], [3, 3, 4, 4], [3, 4, 4, 4]])
+
+
+def test_beta_zero_samples_never_drawn_and_normaliser_fit_on_kept_data(stage, synth_h5, tmp_path):
+    from gib.diffusion import load_policy
+
+    mod = stage("05_train_policy")
+    # oracle-like mask: the planted bad subtasks get beta = 0
+    sw = write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.where(d["gt_subtask_good"] == 0, 0, 1))
+    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt"))
+    pol, meta = load_policy(tmp_path / "p.pt")
+    assert meta["n_samples_kept"] == int((sw > 0).sum()) < meta["n_samples_total"] == len(sw)
+    # clean synthetic demos never rotate (action dims 3..5 are 0); the planted bad subtasks do.
+    # With them masked, those dims are constant in the kept data -> scale 1 (no spread to normalise).
+    np.testing.assert_allclose(pol.act_norm.scale[3:6].numpy(), 1.0)
+    write_mask(synth_h5, tmp_path / "all.npz", lambda d: np.ones(3))
+    mod.main(train_args(stage, synth_h5, tmp_path / "all.npz", tmp_path / "pa.pt"))
+    pol_all, meta_all = load_policy(tmp_path / "pa.pt")
+    assert meta_all["n_samples_kept"] == meta_all["n_samples_total"]
+    # the detours of the bad subtasks move the hand up to +0.25 m in y: the observation range shows
+    # them only when they are kept (eef y is observation dim 1)
+    hi_masked = pol.obs_norm.unnormalize(torch.ones(pol.cfg.obs_dim))[1].item()
+    hi_all = pol_all.obs_norm.unnormalize(torch.ones(pol.cfg.obs_dim))[1].item()
+    assert hi_masked < 0.2 < 0.25 < hi_all, (hi_masked, hi_all)
+    assert meta["mask_method"] == "test" and meta["seed"] == 0 and meta["step_limit"] > 0
+
+
+def test_training_is_deterministic_for_a_seed(stage, synth_h5, tmp_path):
+    mod = stage("05_train_policy")
+    write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    outs = []
+    for name, seed in (("a", 1), ("b", 1), ("c", 2)):
+        mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / f"{name}.pt", seed=seed))
+        outs.append(torch.load(tmp_path / f"{name}.pt", weights_only=True)["ema_state_dict"])
+    for k in outs[0]:
+        torch.testing.assert_close(outs[0][k], outs[1][k])
+    assert any(not torch.equal(outs[0][k], outs[2][k]) for k in outs[0])
+
+
+def test_bad_inputs_are_one_line_user_errors(stage, synth_h5, tmp_path):
+    mod = stage("05_train_policy")
+    with pytest.raises(UserError, match="not found: run 04_score.py"):
+        mod.main(train_args(stage, synth_h5, tmp_path / "missing.npz", tmp_path / "p.pt"))
+    write_mask(synth_h5, tmp_path / "zero.npz", lambda d: np.zeros(3))
+    with pytest.raises(UserError, match="keeps no step"):
+        mod.main(train_args(stage, synth_h5, tmp_path / "zero.npz", tmp_path / "p.pt"))
+    # a mask of another dataset
+    from synthetic import write_synthetic_demos
+
+    other = tmp_path / "other.hdf5"
+    write_synthetic_demos(other, n_good=5)
+    write_mask(other, tmp_path / "other.npz", lambda d: np.ones(3))
+    with pytest.raises(UserError, match="different demos"):
+        mod.main(train_args(stage, synth_h5, tmp_path / "other.npz", tmp_path / "p.pt"))
+    assert not (tmp_path / "p.pt").exists()
+
+
+# ----------------------------------------------------------------------------
+# 06
+# ----------------------------------------------------------------------------
+def test_ordered_progress_counts_a_subtask_only_after_the_previous(stage):
+    P = stage("06_eval").OrderedProgress(["pick", "place", "close"])
+    P.update({"pick": 0, "place": 1, "close": 1})  # place/close before pick: nothing
+    assert P.done() == [False, False, False]
+    P.update({"pick": 1, "place": 0, "close": 0})
+    assert P.done() == [True, False, False]
+    P.update({"pick": 0, "place": 0, "close": 1})  # close before place: not counted
+    assert P.done() == [True, False, False]
+    P.update({"pick": 0, "place": 1, "close": 0})
+    P.update({"pick": 0, "place": 0, "close": 1})
+    assert P.done() == [True, True, True]
+
+
+def test_eval_seeds_skip_collection_seeds(stage):
+    es = stage("06_eval").eval_seeds
+    assert es(3, set()) == [10000, 10001, 10002]
+    assert es(3, {10001, 5}) == [10000, 10002, 10003]
+
+
+def test_train_then_evaluate_round_trip(stage, tmp_path):
+    """Tiny real data from 01, a few gradient steps, 2 batched episodes in the MuJoCo task."""
+    collect = stage("01_collect")
+    h5 = tmp_path / "demos.hdf5"
+    collect.main(collect.build_parser().parse_args(
+        ["--n-expert", "3", "--n-lay", "1", "--seed", "0", "--out", str(h5), "--figures", ""]))
+    write_mask(h5, tmp_path / "mask_gib.npz", lambda d: np.where(d["gt_subtask_good"] == 0, 0, 1), method="gib")
+    stage("05_train_policy").main(train_args(stage, h5, tmp_path / "mask_gib.npz", tmp_path / "p.pt", steps=5, seed=3))
+    ev = stage("06_eval")
+    out = tmp_path / "eval_gib_s3.json"
+    gif = tmp_path / "roll.gif"
+    ev.main(ev.build_parser().parse_args(["--policy", str(tmp_path / "p.pt"), "--episodes", "2", "--out", str(out),
+                                          "--max-steps", "24", "--video", str(gif), "--ddim-steps", "2"]))
+    r = json.loads(out.read_text())
+    for k in ("subtask_success", "full_task_success", "episodes", "seed", "mask_method"):
+        assert k in r
+    assert r["episodes"] == 2 and r["seed"] == 3 and r["mask_method"] == "gib"
+    assert len(r["subtask_success"]) == 3 and all(v in (0.0, 0.5, 1.0) for v in r["subtask_success"])
+    assert r["full_task_success"] in (0.0, 0.5, 1.0) and r["max_steps"] == 24
+    assert 1 <= r["mean_episode_steps"] <= 24
+    # the rollouts use seeds outside the collection's
+    import h5py
+
+    with h5py.File(h5) as f:
+        used = {int(g.attrs["seed"]) for g in f["data"].values()}
+    assert r["eval_seeds"][0] not in used and r["eval_seeds"][0] >= 10_000
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+def fake_eval(path, method, seed, sub, full, episodes=50):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(dict(subtask_success=sub, full_task_success=full, episodes=episodes, seed=seed,
+                                    mask_method=method, subtask_names=["pick", "place", "close"])))
+
+
+def test_summary_table_format(stage, tmp_path):
+    ev = stage("06_eval")
+    d = tmp_path / "results"
+    gib = [([0.9, 0.8, 0.7], 0.6), ([0.8, 0.8, 0.6], 0.5), ([1.0, 0.9, 0.8], 0.7)]
+    for s, (sub, full) in enumerate(gib):
+        fake_eval(d / f"eval_gib_s{s}.json", "gib", s, sub, full)
+    fake_eval(d / "eval_all_s0.json", "all", 0, [0.5, 0.4, 0.3], 0.2)
+    (d / "notes.json").write_text("{}")  # not an eval_*_s*.json: ignored
+    fig = tmp_path / "figures" / "success.png"
+    ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--figure", str(fig)]))
+    lines = (d / "table.md").read_text().splitlines()
+    header = next(i for i, l in enumerate(lines) if l.startswith("| Method"))
+    assert lines[header] == "| Method | Pick | Place | Close | Full task | Seeds | Episodes/seed |"
+    assert lines[header + 1] == "|---|---|---|---|---|---|---|"
+    rows = lines[header + 2:]
+    assert rows[0].startswith("| All data |") and rows[1].startswith("| GiB masked |")  # paper order
+    cells = [c.strip() for c in rows[1].strip("|").split("|")]
+    vals = np.array([s + [f] for s, f in gib])
+    for c in range(4):
+        assert cells[1 + c] == f"{vals[:, c].mean():.2f} ± {vals[:, c].std(ddof=1):.2f}"
+    assert cells[5] == "3 (0, 1, 2)" and cells[6] == "50"
+    assert [c.strip() for c in rows[0].strip("|").split("|")][1:6] == ["0.50", "0.40", "0.30", "0.20", "1 (0)"]
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_summary_and_sweep_errors(stage, tmp_path):
+    ev = stage("06_eval")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UserError, match="no .*eval_"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "empty")]))
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "eval_x_s0.json").write_text("{\"seed\": 0}")
+    with pytest.raises(UserError, match="not an evaluation"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "bad"), "--figure", str(tmp_path / "f.png")]))
+    with pytest.raises(UserError, match="exactly one"):
+        ev.main(ev.build_parser().parse_args([]))
+    with pytest.raises(UserError, match="not found: run 05"):
+        ev.main(ev.build_parser().parse_args(["--policy", str(tmp_path / "nope.pt")]))
+
+
+def test_rho_sweep_figure(stage, tmp_path, capsys):
+    ev = stage("06_eval")
+    d = tmp_path / "rho"
+    for rho, full in ((0, [0.2, 0.3]), (20, [0.5, 0.6]), (40, [0.7, 0.8]), (60, [0.4, 0.4])):
+        for s, f in enumerate(full):
+            fake_eval(d / f"eval_gib_rho{rho}_s{s}.json", "gib", s, [0.9, 0.8, 0.7], f)
+    out = tmp_path / "rho_sweep.png"
+    ev.main(ev.build_parser().parse_args(["--rho-sweep", str(d), "--out", str(out)]))
+    text = capsys.readouterr().out
+    assert "rho  40: full-task success 0.75 over 2 seed(s)" in text
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
