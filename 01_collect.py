@@ -14,7 +14,7 @@ SpaceMouse. Here both are simulated:
     human errors injected into chosen subtasks. Six kinds of error:
       missed_grasp    pick   closes on air (too high or beside the broccoli), lifts, retries
       pushed_object   pick   wrong approach: comes in low from the side and shoves the broccoli, then re-picks
-      hesitation      any    stops halfway and wanders with shaky motion for 1-2 s, then goes on
+      hesitation      pick/close stops halfway and wanders with shaky motion for 1-2 s, then goes on
       dropped         place  opens the gripper during transport; re-picks from the table (or gives up)
       placed_outside  place  releases the broccoli on the table beside the cabinet; re-picks (or gives up)
       partial_close   close  pushes the drawer only part of the way; pushes again (or gives up)
@@ -46,11 +46,12 @@ from gib.env import DrawerEnv
 from gib.io import IMAGE_KEYS, LOWDIM_KEYS, UserError, atomic_path, check_writable, run_cli, save_figure
 
 SUBTASKS = list(DrawerEnv.SUBTASK_NAMES)
-ERROR_KINDS = {  # which errors a lay user can make in each subtask
-    0: ["missed_grasp", "pushed_object", "hesitation"],
-    1: ["dropped", "placed_outside", "hesitation"],
-    2: ["partial_close", "hesitation"],
+ERROR_KINDS = {  # which errors a lay user can make in each subtask (cycled, so kinds are balanced)
+    0: ["missed_grasp", "pushed_object", "hesitation", "missed_grasp"],
+    1: ["dropped", "placed_outside"],
+    2: ["partial_close", "partial_close", "hesitation"],
 }
+ERROR_NAMES = sorted({k for v in ERROR_KINDS.values() for k in v})
 MAX_STEPS = 900  # a demonstrator that has not finished by then gives up
 
 
@@ -555,8 +556,17 @@ def plot_frames(env, demo, path, n=8):
     import matplotlib.pyplot as plt
 
     T = demo["T"]
-    idx = np.linspace(0, T - 1, n).astype(int)
     bounds = subtask_bounds(demo["signals"], T)
+    # frames: the start, around the error events, the subtask ends, the last step
+    err_t = [t for t, e in demo["events"] if e in ERROR_NAMES]
+    picks = [0, T - 1] + [min(T - 1, t + dt) for t in err_t[:1] for dt in (2, 12, 24)]
+    picks += [min(b, T - 1) for _, b in bounds]
+    idx = sorted(set(int(i) for i in picks))
+    while len(idx) < n:  # fill the largest gaps
+        g = int(np.argmax(np.diff(idx)))
+        idx.insert(g + 1, (idx[g] + idx[g + 1]) // 2)
+    if len(idx) > n:
+        idx = [idx[i] for i in np.linspace(0, len(idx) - 1, n).astype(int)]
     fig, axes = plt.subplots(1, n, figsize=(2.1 * n, 2.9))
     for ax, t in zip(axes, idx):
         env.set_state(demo["states"][t])

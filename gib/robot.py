@@ -52,6 +52,16 @@ def _f(v):
     return " ".join(f"{x:.6g}" for x in np.atleast_1d(v))
 
 
+def _lookat(pos, target):
+    """MJCF xyaxes of a camera at `pos` looking at `target` (image up ~ world z)."""
+    pos, target = np.asarray(pos, float), np.asarray(target, float)
+    f = (target - pos) / np.linalg.norm(target - pos)
+    right = np.cross(f, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    return f'pos="{_f(pos)}" xyaxes="{_f(right)} {_f(up)}"'
+
+
 def _panda_bodies() -> str:
     """Nested bodies link1..link7, hand and fingers, from the DH table."""
     xml_open, xml_close = [], []
@@ -81,7 +91,7 @@ def _panda_bodies() -> str:
         <inertial pos="0 0 0.03" mass="0.7" diaginertia="0.002 0.001 0.002"/>
         <geom class="grip" type="box" size="0.01 0.07 0.022" pos="0 0 0.03" rgba="0.9 0.9 0.9 1"/>
         <geom class="visual" type="cylinder" size="0.035 0.01" pos="0 0 0.003" rgba="0.25 0.25 0.25 1"/>
-        <site name="tcp" pos="0 0 {TCP_OFFSET}" size="0.005" rgba="1 0 0 0.6"/>
+        <site name="tcp" pos="0 0 {TCP_OFFSET}" size="0.005" rgba="1 0 0 0"/>
         <camera name="robot0_eye_in_hand" pos="0.07 0 0.02" quat="0 0.9914 0 0.1305" fovy="75"/>
         <body name="finger_left" pos="0 0 0.0584" gravcomp="1">
           <joint name="finger_left" class="finger" axis="0 1 0"/>
@@ -120,8 +130,8 @@ def _cabinet() -> str:
         <geom class="drawer" type="box" size="{L / 2} {t / 2} {DRAWER_WALL_H / 2}" pos="{x0 + L / 2} {W / 2 + t / 2} {DRAWER_BOTTOM_Z + DRAWER_WALL_H / 2}"/>
         <geom class="drawer" type="box" size="{L / 2} {t / 2} {DRAWER_WALL_H / 2}" pos="{x0 + L / 2} {-W / 2 - t / 2} {DRAWER_BOTTOM_Z + DRAWER_WALL_H / 2}"/>
         <geom class="visual" type="box" size="0.008 0.03 0.006" pos="{CAB_FRONT_X - 0.008} 0 {panel_h * 0.6}" rgba="0.2 0.2 0.2 1"/>
-        <site name="drawer_front" pos="{CAB_FRONT_X} 0 {panel_h * 0.6}" size="0.005"/>
-        <site name="drawer_center" pos="{x0 + L / 2} 0 {DRAWER_BOTTOM_Z}" size="0.005"/>
+        <site name="drawer_front" pos="{CAB_FRONT_X} 0 {panel_h * 0.6}" size="0.005" rgba="0 0 0 0"/>
+        <site name="drawer_center" pos="{x0 + L / 2} 0 {DRAWER_BOTTOM_Z}" size="0.005" rgba="0 0 0 0"/>
       </body>
     </body>"""
 
@@ -158,7 +168,7 @@ def scene_xml(timestep: float = 0.004) -> str:
     <light pos="0.4 0 1.5" dir="0 0 -1" diffuse="0.9 0.9 0.9"/>
     <light pos="1.2 -0.6 1.0" dir="-0.6 0.4 -0.6" diffuse="0.4 0.4 0.4"/>
     <geom name="table" class="static" type="plane" size="1.2 1.2 0.02" material="table"/>
-    <camera name="agentview" pos="1.25 -0.05 0.75" xyaxes="0.0 1.0 0.0 -0.55 0.0 0.84" fovy="50"/>
+    <camera name="agentview" {_lookat([0.85, 0.42, 0.42], [0.45, -0.06, 0.06])} fovy="55"/>
     <body name="base" pos="0 0 0">
       <geom class="link" type="cylinder" size="0.08 0.05" pos="0 0 0.05" rgba="0.3 0.3 0.3 1"/>
       {_panda_bodies()}
