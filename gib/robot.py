@@ -49,7 +49,7 @@ TCP_OFFSET = 0.1034                   # flange -> fingertip centre
 
 
 def _f(v):
-    return " ".join(f"{x:.6g}" for x in np.atleast_1d(v))
+    return " ".join(f"{x:.12g}" for x in np.atleast_1d(v))
 
 
 def _lookat(pos, target):
@@ -87,7 +87,7 @@ def _panda_bodies() -> str:
     # the hand: rotated -45 deg about the flange axis, as on the real Panda
     c, s = np.cos(-np.pi / 8), np.sin(-np.pi / 8)
     hand = f"""
-      <body name="hand" pos="0 0 {PANDA_FLANGE}" quat="{c:.6g} 0 0 {s:.6g}" gravcomp="1">
+      <body name="hand" pos="0 0 {PANDA_FLANGE}" quat="{c:.12g} 0 0 {s:.12g}" gravcomp="1">
         <inertial pos="0 0 0.03" mass="0.7" diaginertia="0.002 0.001 0.002"/>
         <geom class="grip" type="box" size="0.01 0.07 0.022" pos="0 0 0.03" rgba="0.9 0.9 0.9 1"/>
         <geom class="visual" type="cylinder" size="0.035 0.01" pos="0 0 0.003" rgba="0.25 0.25 0.25 1"/>
@@ -147,7 +147,7 @@ def scene_xml(timestep: float = 0.004) -> str:
 <mujoco model="gib_drawer">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep}" integrator="implicitfast" cone="elliptic" impratio="3"/>
-  <visual><quality shadowsize="0" offsamples="0"/><global offwidth="256" offheight="256"/></visual>
+  <visual><quality shadowsize="0" offsamples="0" numslices="12" numstacks="6" numquads="1"/><global offwidth="256" offheight="256"/></visual>
   <default>
     <joint damping="0.5"/>
     <default class="arm"><joint axis="0 0 1" armature="0.1" damping="2"/></default>
@@ -160,14 +160,10 @@ def scene_xml(timestep: float = 0.004) -> str:
     <default class="static"><geom contype="4" conaffinity="3"/></default>
     <default class="drawer"><geom contype="8" conaffinity="3" rgba="0.75 0.55 0.3 1"/></default>
   </default>
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.78 0.7" rgb2="0.76 0.72 0.64" width="256" height="256"/>
-    <material name="table" texture="grid" texrepeat="8 8"/>
-  </asset>
   <worldbody>
-    <light pos="0.4 0 1.5" dir="0 0 -1" diffuse="0.9 0.9 0.9"/>
+    <light pos="0.4 0 1.5" dir="0 0 -1" diffuse="0.7 0.7 0.7" specular="0.1 0.1 0.1"/>
     <light pos="1.2 -0.6 1.0" dir="-0.6 0.4 -0.6" diffuse="0.4 0.4 0.4"/>
-    <geom name="table" class="static" type="plane" size="1.2 1.2 0.02" material="table"/>
+    <geom name="table" class="static" type="plane" size="1.2 1.2 0.02" rgba="0.5 0.46 0.4 1"/>
     <camera name="agentview" {_lookat([0.85, 0.42, 0.42], [0.45, -0.06, 0.06])} fovy="55"/>
     <body name="base" pos="0 0 0">
       <geom class="link" type="cylinder" size="0.08 0.05" pos="0 0 0.05" rgba="0.3 0.3 0.3 1"/>

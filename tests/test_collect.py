@@ -1,0 +1,298 @@
+"""Stage 01: the demonstrators, the error kinds, the HDF5 contract and the command line."""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from gib import robot
+from gib.env import DrawerEnv
+from gib.io import LOWDIM_KEYS, UserError, load_demos
+
+
+@pytest.fixture(scope="module")
+def c():
+    from conftest import load_stage
+
+    return load_stage("01_collect")
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = DrawerEnv(seed=0)
+    yield e
+    e.close()
+
+
+def run_demo(c, env, seed, errors=None, lay=True, stop_after=3):
+    rng = np.random.default_rng(seed)
+    style = c.lay_style(rng) if lay else c.expert_style(rng)
+    demo = c.Demonstrator(env, rng, style, errors=errors, stop_after=stop_after)
+    rec = c.record(env, demo, seed, False)
+    good, errs = c.label(rec, demo)
+    return rec, demo, good, errs
+
+
+def event_time(demo, name):
+    return next(t for t, e in demo.events if e == name)
+
+
+def first(x):
+    idx = np.flatnonzero(np.asarray(x))
+    return int(idx[0]) if len(idx) else None
+
+
+def in_tray(obj_pos, tray):
+    d = obj_pos - tray
+    return abs(d[0]) < robot.DRAWER_LEN / 2 and abs(d[1]) < robot.DRAWER_WID / 2
+
+
+# ----------------------------------------------------------------------------- the expert
+def test_expert_succeeds_and_is_short(c, env):
+    for seed in (0, 1, 2):
+        rec, demo, good, errs = run_demo(c, env, seed, lay=False)
+        assert rec["success"], f"expert failed on seed {seed}: {demo.events}"
+        assert 120 <= rec["T"] <= 260
+        assert list(good) == [1, 1, 1] and errs == ["", "", ""]
+        # the subtask signals rise in order: pick, then place, then close
+        t_pick, t_place, t_close = (first(rec["signals"][k]) for k in ("pick", "place", "close"))
+        assert t_pick < t_place < t_close
+        # the gripper command is binary
+        assert set(np.unique(rec["actions"][:, 6])) <= {-1.0, 1.0}
+        # smooth: the hand's step-to-step motion never jumps
+        p = rec["obs"]["robot0_eef_pos"]
+        assert np.abs(np.diff(p, axis=0)).max() < 0.03
+
+
+# ----------------------------------------------------------------------------- error kinds
+def test_missed_grasp_closes_on_air_first(c, env):
+    rec, demo, good, errs = run_demo(c, env, 7, errors={0: "missed_grasp"})
+    assert good[0] == 0 and errs[0] == "missed_grasp"
+    a = rec["actions"][:, 6]
+    t_close = first(a > 0)  # the first time the gripper is commanded closed
+    t_open = t_close + first(a[t_close:] < 0)
+    assert t_open - t_close >= 5
+    # during the whole first closing the pick predicate fails and the fingers shut on nothing
+    assert rec["signals"]["pick"][t_close:t_open + 1].sum() == 0
+    assert rec["obs"]["robot0_gripper_qpos"][t_open - 1, 0] < 0.005
+    # the lay user then retries and picks it
+    assert first(rec["signals"]["pick"]) > t_open
+
+
+def test_pushed_object_moves_the_broccoli_before_the_pick(c, env):
+    rec, demo, good, errs = run_demo(c, env, 3, errors={0: "pushed_object"})
+    assert good[0] == 0 and errs[0] == "pushed_object"
+    obj = rec["obs"]["object"][:, :3]
+    t_pick = first(rec["signals"]["pick"])
+    t_end = t_pick if t_pick is not None else rec["T"]
+    assert np.linalg.norm(obj[t_end - 1, :2] - obj[0, :2]) > 0.03
+
+
+def test_hesitation_is_shaky_and_slow(c, env):
+    rec_e, *_ = run_demo(c, env, 5, lay=False)
+    rec, demo, good, errs = run_demo(c, env, 5, errors={0: "hesitation"})
+    assert good[0] == 0 and errs[0] == "hesitation"
+    t0 = event_time(demo, "hesitation")
+    jerk = np.abs(np.diff(rec["actions"][t0:t0 + 25, :3], axis=0)).mean()
+    jerk_expert = np.abs(np.diff(rec_e["actions"][:, :3], axis=0)).mean()
+    assert jerk > 3 * jerk_expert
+    p = rec["obs"]["robot0_eef_pos"][t0:t0 + 25]
+    assert np.linalg.norm(p - p.mean(0), axis=1).max() < 0.05  # wanders on the spot
+    assert first(rec["signals"]["pick"]) > first(rec_e["signals"]["pick"]) + 20
+
+
+def test_dropped_loses_the_broccoli_over_the_table(c, env):
+    rec, demo, good, errs = run_demo(c, env, 1, errors={1: "dropped"})
+    assert list(good[:2]) == [1, 0] and errs[1] == "dropped"
+    t_drop = event_time(demo, "dropped")
+    pick = rec["signals"]["pick"]
+    assert pick[t_drop - 1] == 1  # it was held and lifted ...
+    obj = rec["obs"]["object"][:, :3]
+    later = obj[t_drop:t_drop + 12]
+    assert obj[t_drop, 2] > 0.08  # ... high above the table when the gripper opened ...
+    assert later[:, 2].min() < robot.OBJ_HALF[2] + 0.01  # ... and it fell to the table
+    tray = rec["obs"]["object"][t_drop, 11:14]  # the drawer handle; the tray is behind it
+    assert obj[t_drop + 11, 1] > tray[1] + robot.DRAWER_WID / 2  # not into the drawer
+
+
+def test_placed_outside_releases_on_the_table(c, env):
+    rec, demo, good, errs = run_demo(c, env, 2, errors={1: "placed_outside"})
+    assert good[1] == 0 and errs[1] == "placed_outside"
+    t_err = event_time(demo, "placed_outside")
+    # find the release after the error started: the gripper command goes to open
+    a = rec["actions"][:, 6]
+    t_rel = t_err + first(a[t_err:] < 0)
+    obj = rec["obs"]["object"][t_rel + 5, :3]
+    assert obj[2] < robot.OBJ_HALF[2] + 0.005  # resting on the table ...
+    handle = rec["obs"]["object"][t_rel, 11:14]
+    assert abs(obj[1] - handle[1]) > robot.DRAWER_WID / 2  # ... beside the cabinet, not in the drawer
+    assert rec["signals"]["place"][t_err:t_rel + 6].sum() == 0
+
+
+def test_partial_close_stops_half_way(c, env):
+    rec, demo, good, errs = run_demo(c, env, 4, errors={2: "partial_close"})
+    assert list(good) == [1, 1, 0] and errs[2] == "partial_close"
+    t0 = event_time(demo, "partial_close")
+    opening = rec["obs"]["object"][:, 7]
+    # the push stops with the drawer still clearly open, then the hand backs off
+    t_back = t0 + first(np.diff(rec["obs"]["robot0_eef_pos"][t0:, 0]) < -0.004)
+    frac = opening[t_back] / opening[t0]
+    assert 0.25 < frac < 0.75
+    assert rec["signals"]["close"][:t_back + 1].sum() == 0
+
+
+def test_incomplete_demo_labels_never_attempted(c, env):
+    rec, demo, good, errs = run_demo(c, env, 6, errors={0: "missed_grasp"}, stop_after=1)
+    assert list(good) == [0, -1, -1]
+    assert rec["signals"]["place"].sum() == 0 and not rec["success"]
+
+
+def test_lay_plan_every_demo_has_a_bad_subtask(c):
+    plan = c.lay_plan(30, np.random.default_rng(0))
+    assert len(plan) == 30
+    assert all(len(errors) >= 1 for errors, _ in plan)
+    n_bad = sum(len(errors) for errors, _ in plan)
+    assert 36 <= n_bad <= 44
+    kinds = {k for errors, _ in plan for k in errors.values()}
+    assert len(kinds) >= 5
+    for errors, stop_after in plan:
+        assert max(errors) < stop_after  # an incomplete demo stops after its bad subtask, not before
+        for j, k in errors.items():
+            assert k in c.ERROR_KINDS[j]
+
+
+# ----------------------------------------------------------------------------- the HDF5 contract
+@pytest.fixture(scope="module")
+def small_h5(c, tmp_path_factory):
+    d = tmp_path_factory.mktemp("collect")
+    out = d / "demos.hdf5"
+    args = c.build_parser().parse_args(["--n-expert", "2", "--n-lay", "4", "--seed", "3",
+                                        "--out", str(out), "--figures", str(d / "figs")])
+    c.main(args)
+    return out
+
+
+def test_hdf5_layout(c, small_h5):
+    with h5py.File(small_h5, "r") as f:
+        data = f["data"]
+        names = sorted(data.keys(), key=lambda n: int(n.split("_")[1]))
+        assert names == [f"demo_{i}" for i in range(6)]
+        assert json.loads(data.attrs["subtask_names"]) == ["pick", "place", "close"]
+        env_args = json.loads(data.attrs["env_args"])
+        assert env_args["env_name"] == "GiBDrawer" and "env_kwargs" in env_args
+        total = 0
+        for n in names:
+            g = data[n]
+            T = int(g.attrs["num_samples"])
+            total += T
+            assert g.attrs["operator"] in ("expert", "lay")
+            good = np.asarray(g.attrs["gt_subtask_good"])
+            errs = json.loads(g.attrs["gt_errors"])
+            assert good.shape == (3,) and set(good) <= {-1, 0, 1} and len(errs) == 3
+            assert all((e == "") == (v != 0) for e, v in zip(errs, good))
+            if g.attrs["operator"] == "lay":
+                assert (good == 0).any()
+            else:
+                assert (good == 1).all()
+            assert g["actions"].shape == (T, 7) and g["rewards"].shape == (T,) and g["dones"].shape == (T,)
+            assert g["states"].shape[0] == T and g["states"].ndim == 2
+            shapes = {k: g["obs"][k].shape for k in g["obs"]}
+            assert shapes == {"robot0_eef_pos": (T, 3), "robot0_eef_quat": (T, 4), "robot0_gripper_qpos": (T, 2),
+                              "robot0_joint_pos": (T, 7), "object": (T, 14)}
+            for s in ("pick", "place", "close"):
+                sig = g[f"datagen_info/subtask_term_signals/{s}"][()]
+                assert sig.shape == (T,) and set(np.unique(sig)) <= {0, 1}
+        assert int(data.attrs["total"]) == total
+        expert = [x.decode() for x in f["mask/expert"][()]]
+        lay = [x.decode() for x in f["mask/lay"][()]]
+        assert len(expert) == 2 and len(lay) == 4 and sorted(expert + lay) == sorted(names)
+    # the shared reader accepts it
+    dd = load_demos(small_h5, obs_keys=LOWDIM_KEYS)
+    assert dd["subtask_names"] == ["pick", "place", "close"] and len(dd["demos"]) == 6
+    assert (small_h5.parent / "figs" / "collect_paths.png").stat().st_size > 10_000
+
+
+def test_states_replay_the_recorded_obs_and_signals(small_h5):
+    with h5py.File(small_h5, "r") as f:
+        env = DrawerEnv.from_env_args(f["data"].attrs["env_args"], seed=123)
+        for n in ("demo_0", "demo_3"):
+            g = f["data"][n]
+            T = g.attrs["num_samples"]
+            for t in np.linspace(0, T - 1, 7).astype(int):
+                o = env.set_state(g["states"][t])
+                for k in o:
+                    np.testing.assert_allclose(o[k], g["obs"][k][t], atol=1e-6, err_msg=f"{n} {k} t={t}")
+                sig = env.subtask_signals()
+                for s in ("pick", "place", "close"):
+                    assert sig[s] == g[f"datagen_info/subtask_term_signals/{s}"][t], (n, s, t)
+        # replaying the actions from the first state reproduces the expert demo's success
+        g = f["data"]["demo_0"]
+        env.set_state(g["states"][0])
+        env.reset(seed=int(g.attrs["seed"]))
+        for a in g["actions"][()]:
+            _, _, _, info = env.step(a)
+        assert info["success"]
+
+
+def test_collection_is_deterministic(c, tmp_path):
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"d{i}.hdf5"
+        c.main(c.build_parser().parse_args(["--n-expert", "1", "--n-lay", "2", "--seed", "5",
+                                            "--out", str(out), "--figures", ""]))
+        outs.append(out)
+    with h5py.File(outs[0], "r") as a, h5py.File(outs[1], "r") as b:
+        for n in a["data"]:
+            np.testing.assert_array_equal(a["data"][n]["actions"][()], b["data"][n]["actions"][()])
+            np.testing.assert_array_equal(a["data"][n]["states"][()], b["data"][n]["states"][()])
+            assert list(a["data"][n].attrs["gt_subtask_good"]) == list(b["data"][n].attrs["gt_subtask_good"])
+
+
+def test_image_observations(c, tmp_path):
+    out = tmp_path / "img.hdf5"
+    try:
+        c.main(c.build_parser().parse_args(["--n-expert", "1", "--n-lay", "0", "--obs", "image",
+                                            "--image-size", "32", "--out", str(out), "--figures", ""]))
+    except Exception as exc:  # pragma: no cover - machines without OpenGL
+        pytest.skip(f"rendering unavailable: {exc}")
+    with h5py.File(out, "r") as f:
+        g = f["data/demo_0"]
+        T = g.attrs["num_samples"]
+        for k in ("agentview_image", "robot0_eye_in_hand_image"):
+            assert g["obs"][k].shape == (T, 32, 32, 3) and g["obs"][k].dtype == np.uint8
+
+
+# ----------------------------------------------------------------------------- bad arguments
+@pytest.mark.parametrize("argv, msg", [
+    (["--n-expert", "-1"], "counts must be >= 0"),
+    (["--n-lay", "-3"], "counts must be >= 0"),
+    (["--n-expert", "0", "--n-lay", "0"], "nothing to collect"),
+    (["--obs", "depth"], "--obs 'depth' is unknown"),
+])
+def test_bad_arguments(c, tmp_path, argv, msg):
+    out = tmp_path / "demos.hdf5"
+    out.write_bytes(b"previous")
+    with pytest.raises(UserError, match=msg.replace("(", r"\(")):
+        c.main(c.build_parser().parse_args(argv + ["--out", str(out), "--figures", ""]))
+    assert out.read_bytes() == b"previous"  # nothing already written is lost
+
+
+def test_unwritable_out(c, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    with pytest.raises(UserError, match="cannot create folder"):
+        c.main(c.build_parser().parse_args(["--out", str(blocker / "demos.hdf5"), "--figures", ""]))
+    with pytest.raises(UserError, match="is a folder"):
+        c.main(c.build_parser().parse_args(["--out", str(tmp_path), "--figures", ""]))
+
+
+def test_cli_prints_one_line_error(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, str(root / "01_collect.py"), "--n-expert", "-2", "--out", str(tmp_path / "x.hdf5")],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "error: --n-expert -2" in r.stderr
