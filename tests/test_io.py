@@ -81,3 +81,8 @@ def test_demo_names_sort_numerically():
 
 def test_episode_ends():
     assert io.episode_ends([3, 0, 2]).tolist() == [3, 3, 5]
+
+
+def test_atomic_write_has_umask_permissions(tmp_path):
+    p = io.save_npz(tmp_path / "b.npz", x=np.zeros(1))
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~io._UMASK)
