@@ -194,7 +194,7 @@ class Demonstrator:
         obj, yaw, _ = env.object_pose()
         g_yaw = wrap_half(yaw)
         hover = lambda: env.object_pose()[0] + [0.0, 0.0, s.approach_h]  # noqa: E731
-        if first_error == "hesitation":
+        if first_error == "hesitation":  # stops half way to the broccoli
             start, _ = env.eef_pose()
             yield from self.move(lambda: 0.5 * (start + hover()), g_yaw, tol=0.02)
             yield from self.hesitate()
@@ -225,8 +225,8 @@ class Demonstrator:
         else:
             side = rng.choice([-1.0, 1.0]) * rng.uniform(0.055, 0.065)
             wrong = obj + side * np.array([np.cos(yaw), np.sin(yaw), 0.0])
-        self.events.append((self.t, "missed_grasp"))
         yield from self.move(wrong, g_yaw, tol=0.006, speed=0.6 * self.s.speed)
+        self.events.append((self.t, "missed_grasp"))
         self.grip = 1.0
         yield from self.hold(self.s.grasp_wait)
         pos, _ = env.eef_pose()
@@ -243,10 +243,10 @@ class Demonstrator:
         low = 0.02
         start = obj - 0.09 * u
         start[2] = low
-        self.events.append((self.t, "pushed_object"))
         self.grip = 1.0
         yield from self.move(start + [0, 0, 0.08], None, tol=0.015)
         yield from self.move(start, None, tol=0.008)
+        self.events.append((self.t, "pushed_object"))
         end = obj + rng.uniform(0.05, 0.08) * u
         end[2] = low
         yield from self.move(end, None, tol=0.01, speed=0.8 * self.s.speed)
@@ -302,12 +302,12 @@ class Demonstrator:
         env, s, rng = self.env, self.s, self.rng
         h = env.handle_pos()
         spot = np.array([h[0] + rng.uniform(0.02, 0.08), robot.CAB_Y + rng.uniform(0.17, 0.2), s.carry_h])
-        self.events.append((self.t, "placed_outside"))
         yield from self.move(spot, None, tol=0.015)
         obj, _, _ = env.object_pose()
         pos, _ = env.eef_pose()
         spot[2] = robot.OBJ_HALF[2] + 0.012 + (pos[2] - obj[2])
         yield from self.move(spot, None, tol=0.008, speed=0.7 * s.speed)
+        self.events.append((self.t, "placed_outside"))
         self.grip = -1.0
         yield from self.hold(s.release_wait)
         pos, _ = env.eef_pose()
@@ -318,7 +318,7 @@ class Demonstrator:
     def recover_from_table(self):
         """After the broccoli ended on the table: re-pick and place it (or give up)."""
         _, _, tilt = self.env.object_pose()
-        if tilt > 0.35 or self.rng.random() < 0.35:
+        if tilt > 0.35 or self.rng.random() < 0.25:
             self.gave_up = True
             self.events.append((self.t, "gives up"))
             return
@@ -342,17 +342,17 @@ class Demonstrator:
         push = np.array([robot.CAB_FRONT_X - 0.006, h[1], s.push_z])
         push_speed = 0.8 * s.speed
         if err == "partial_close":
-            self.events.append((self.t, "partial_close"))
             open0 = env.drawer_opening()
             stop_at = open0 * rng.uniform(0.35, 0.6)
             for _ in range(100):
                 if env.drawer_opening() < stop_at:
                     break
                 yield self.action(push, 0.0, push_speed)
+            self.events.append((self.t, "partial_close"))
             pos, _ = env.eef_pose()
             yield from self.move(pos + [-0.03, 0.0, 0.06], 0.0, tol=0.012)
             yield from self.hold(int(rng.integers(4, 10)))
-            if rng.random() < 0.4:
+            if rng.random() < 0.3:
                 self.gave_up = True
                 self.events.append((self.t, "gives up"))
                 return
@@ -459,7 +459,7 @@ def lay_plan(n_lay, rng):
             errors[j] = ERROR_KINDS[j][counters[j] % len(ERROR_KINDS[j])]
             counters[j] += 1
         stop_after = 3
-        if max(bad) < 2 and rng.random() < 0.4:  # an incomplete demo: stops after its bad subtask
+        if max(bad) < 2 and rng.random() < 0.3:  # an incomplete demo: stops after its bad subtask
             stop_after = max(bad) + 1
         plan.append((errors, stop_after))
     return plan
@@ -502,82 +502,114 @@ def write_hdf5(path, demos, env_args):
 
 
 def plot_paths(demos, path):
-    """End-effector paths seen from above and from the side: expert grey, lay blue, bad subtasks red."""
+    """End-effector paths: expert (grey) against lay users (good subtasks blue, bad ones red)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.6))
+    markers = dict(zip(ERROR_NAMES, "oXsP^D*"))
+    n_exp = sum(d["operator"] == "expert" for d in demos)
+    n_lay = len(demos) - n_exp
+
+    def draw_scene(ax):
+        cy, hw = robot.CAB_Y, robot.DRAWER_WID / 2 + 0.02
+        ax.add_patch(plt.Rectangle((cy - hw, robot.CAB_FRONT_X), 2 * hw, robot.DRAWER_LEN + 0.05, fill=False,
+                                   ec="saddlebrown", lw=1.5, label="cabinet"))
+        op = np.mean(DrawerEnv.DRAWER_OPEN0)
+        ax.add_patch(plt.Rectangle((cy - robot.DRAWER_WID / 2, robot.CAB_FRONT_X - op), robot.DRAWER_WID, op,
+                                   fill=True, fc="burlywood", alpha=0.35, ec="peru", label="open drawer"))
+        ax.add_patch(plt.Rectangle((DrawerEnv.OBJ_Y[0], DrawerEnv.OBJ_X[0]), np.ptp(DrawerEnv.OBJ_Y),
+                                   np.ptp(DrawerEnv.OBJ_X), fill=False, ec="green", ls="--", lw=1.2,
+                                   label="broccoli start region"))
+        ax.set_xlabel("y (m)")
+        ax.set_ylabel("x (m, away from the robot)")
+        ax.set_xlim(0.25, -0.36)
+        ax.set_ylim(0.3, 0.86)
+        ax.set_aspect("equal")
+
     for d in demos:
         p = d["obs"]["robot0_eef_pos"]
-        bounds = subtask_bounds(d["signals"], d["T"])
-        for j, (a, b) in enumerate(bounds):
+        for j, (a, b) in enumerate(subtask_bounds(d["signals"], d["T"])):
             if a >= b:
                 continue
             seg = p[a:min(b + 1, d["T"])]
             if d["operator"] == "expert":
-                kw = dict(color="0.6", lw=0.7, alpha=0.6, zorder=1)
-            elif d["good"][j] == 0:
-                kw = dict(color="tab:red", lw=1.3, alpha=0.9, zorder=3)
+                axes[0].plot(seg[:, 1], seg[:, 0], color="0.45", lw=0.7, alpha=0.6)
+                axes[2].plot(seg[:, 1], seg[:, 2], color="0.6", lw=0.7, alpha=0.5, zorder=1)
             else:
-                kw = dict(color="tab:blue", lw=0.9, alpha=0.7, zorder=2)
-            axes[0].plot(seg[:, 1], seg[:, 0], **kw)
-            axes[1].plot(seg[:, 0], seg[:, 2], **kw)
-    # scene outlines in the top view
-    ax = axes[0]
-    cy, hw = robot.CAB_Y, robot.DRAWER_WID / 2 + 0.02
-    ax.add_patch(plt.Rectangle((cy - hw, robot.CAB_FRONT_X), 2 * hw, robot.DRAWER_LEN + 0.05, fill=False,
-                               ec="saddlebrown", lw=1.5, label="cabinet"))
-    ax.add_patch(plt.Rectangle((DrawerEnv.OBJ_Y[0], DrawerEnv.OBJ_X[0]), np.ptp(DrawerEnv.OBJ_Y), np.ptp(DrawerEnv.OBJ_X),
-                               fill=False, ec="green", ls="--", lw=1.2, label="broccoli start region"))
+                bad = d["good"][j] == 0
+                kw = dict(color="tab:red" if bad else "tab:blue", lw=1.2 if bad else 0.8, alpha=0.85 if bad else 0.6,
+                          zorder=3 if bad else 2)
+                axes[1].plot(seg[:, 1], seg[:, 0], **kw)
+                if bad:
+                    axes[2].plot(seg[:, 1], seg[:, 2], **kw)
+        if d["operator"] == "lay":
+            for t, e in d["events"]:
+                if e in markers:
+                    q = p[min(t, d["T"] - 1)]
+                    axes[1].scatter(q[1], q[0], marker=markers[e], s=55, c="k", zorder=5)
+    draw_scene(axes[0])
+    axes[0].set_title(f"Expert: {n_exp} demos")
+    draw_scene(axes[1])
+    axes[1].set_title(f"Lay users: {n_lay} demos (blue good subtask, red bad)")
+    for e, mk in markers.items():
+        axes[1].scatter([], [], marker=mk, c="k", label=e)
+    axes[0].legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=3)
+    axes[1].legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=3,
+                   title="where each error happens", title_fontsize=8)
+    ax = axes[2]
+    ax.set_xlim(0.25, -0.36)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.axvspan(robot.CAB_Y - robot.DRAWER_WID / 2, robot.CAB_Y + robot.DRAWER_WID / 2, color="burlywood", alpha=0.3,
+               label="drawer")
     ax.plot([], [], color="0.6", label="expert")
-    ax.plot([], [], color="tab:blue", label="lay, good subtask")
-    ax.plot([], [], color="tab:red", label="lay, bad subtask")
-    ax.set_xlabel("y (m)")
-    ax.set_ylabel("x (m, away from the robot)")
-    ax.invert_xaxis()
-    ax.set_aspect("equal")
-    ax.set_title("Top view of the hand paths")
-    ax.legend(loc="lower left", fontsize=8)
-    axes[1].set_xlabel("x (m)")
-    axes[1].set_ylabel("z (m)")
-    axes[1].set_title("Side view (drawer on the right)")
-    axes[1].axhline(0, color="k", lw=0.8)
-    fig.suptitle(f"01_collect: {sum(d['operator'] == 'expert' for d in demos)} expert and "
-                 f"{sum(d['operator'] == 'lay' for d in demos)} lay demonstrations; "
-                 f"bad subtasks (ground truth) in red")
+    ax.plot([], [], color="tab:red", label="lay, bad subtasks")
+    ax.set_xlabel("y (m)  (broccoli on the left, drawer on the right)")
+    ax.set_ylabel("z (m, hand height)")
+    ax.set_title("Seen from the robot: hand height along the way")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=3)
+    fig.suptitle("01_collect: end-effector paths, one line per subtask; ground-truth bad subtasks in red")
     save_figure(fig, path)
 
 
-def plot_frames(env, demo, path, n=8):
-    """A filmstrip of one lay demo, replayed from its `states`, with its subtask labels."""
+def plot_frames(env, demo, path, n=10):
+    """A filmstrip of one lay demo, replayed from its `states`: each frame names its subtask and label."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     T = demo["T"]
     bounds = subtask_bounds(demo["signals"], T)
-    # frames: the start, around the error events, the subtask ends, the last step
-    err_t = [t for t, e in demo["events"] if e in ERROR_NAMES]
-    picks = [0, T - 1] + [min(T - 1, t + dt) for t in err_t[:1] for dt in (2, 12, 24)]
-    picks += [min(b, T - 1) for _, b in bounds]
-    idx = sorted(set(int(i) for i in picks))
-    while len(idx) < n:  # fill the largest gaps
+    # frames: the start, just after each error, each subtask's end, the last step; then fill the gaps
+    err = [(t, e) for t, e in demo["events"] if e in ERROR_NAMES]
+    must = {0, T - 1} | {min(T - 1, t + 1) for t, _ in err} | {min(T - 1, t + 10) for t, _ in err}
+    must |= {min(b, T) - 1 for _, b in bounds}
+    idx = sorted(must)[:n]
+    while len(idx) < n and len(idx) < T:
         g = int(np.argmax(np.diff(idx)))
         idx.insert(g + 1, (idx[g] + idx[g + 1]) // 2)
-    if len(idx) > n:
-        idx = [idx[i] for i in np.linspace(0, len(idx) - 1, n).astype(int)]
-    fig, axes = plt.subplots(1, n, figsize=(2.1 * n, 2.9))
-    for ax, t in zip(axes, idx):
+    rows = 2
+    cols = int(np.ceil(len(idx) / rows))
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.1 * rows))
+    near = {min(T - 1, t + 1): e for t, e in err}
+    for ax, t in zip(axes.flat, idx):
         env.set_state(demo["states"][t])
-        ax.imshow(env.render("agentview", 160))
+        ax.imshow(env.render("agentview", 200))
         j = next((j for j, (a, b) in enumerate(bounds) if a <= t < b), 2)
-        g = demo["good"][j]
-        tag = {1: "good", 0: "BAD: " + demo["errors"][j], -1: "not attempted"}[int(g)]
-        ax.set_title(f"t={t}  {SUBTASKS[j]}\n{tag}", fontsize=8, color="tab:red" if g == 0 else "k")
+        g = int(demo["good"][j])
+        tag = {1: "good", 0: "BAD (" + demo["errors"][j] + ")", -1: "never attempted"}[g]
+        title = f"t={t}: {SUBTASKS[j]}, {tag}"
+        if t in near:
+            title += f"\n<- {near[t]} happens here"
+        ax.set_title(title, fontsize=8, color="tab:red" if g == 0 else "k")
         ax.axis("off")
-    ev = "; ".join(f"{t}: {e}" for t, e in demo["events"])
-    fig.suptitle(f"A lay demonstration (agentview, replayed from states). Events: {ev}", fontsize=8)
+    for ax in list(axes.flat)[len(idx):]:
+        ax.axis("off")
+    ev = "; ".join(f"t={t} {e}" for t, e in demo["events"])
+    fig.suptitle(f"One lay demonstration, replayed from its recorded states (agentview camera)\n"
+                 f"labels {list(int(x) for x in demo['good'])} (1 good, 0 bad, -1 never attempted); "
+                 f"events: {ev}", fontsize=9)
     save_figure(fig, path)
 
 
@@ -669,8 +701,8 @@ def main(args):
     if args.figures:
         plot_paths(demos, os.path.join(args.figures, "collect_paths.png"))
         print(f"wrote {os.path.join(args.figures, 'collect_paths.png')}")
-        shown = next((d for d in lay if "missed_grasp" in d["errors"] or "dropped" in d["errors"]),
-                     lay[0] if lay else None)
+        # show a lay demo with two errors if there is one (else any lay demo)
+        shown = max(lay, key=lambda d: (int((d["good"] == 0).sum()), d["success"]), default=None)
         if shown is not None:
             try:
                 plot_frames(env, shown, os.path.join(args.figures, "collect_frames.png"))

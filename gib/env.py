@@ -96,9 +96,10 @@ class DrawerEnv:
         self._handle = m.site("drawer_front").id
         self._tray = m.site("drawer_center").id
         self._fingers_q = [m.jnt_qposadr[m.joint(n).id] for n in ("finger_left", "finger_right")]
-        pads = {m.body("finger_left").id, m.body("finger_right").id}
-        self._pad_geoms = [[g for g in range(m.ngeom) if m.geom_bodyid[g] == b] for b in sorted(pads)]
-        self._grip_geoms = np.array([g for g in range(m.ngeom) if m.geom_contype[g] == 2])
+        # which finger each geom belongs to (0 none, 1 left, 2 right): a fast contact lookup
+        self._pad_side = np.zeros(m.ngeom, dtype=np.int64)
+        self._pad_side[m.geom_bodyid == m.body("finger_left").id] = 1
+        self._pad_side[m.geom_bodyid == m.body("finger_right").id] = 2
         self._arm_dofs = np.arange(7)
         self._jac = np.zeros((6, m.nv))
         self._lo = m.jnt_range[:7, 0].copy()
@@ -197,16 +198,17 @@ class DrawerEnv:
         J = self._jac[:, self._arm_dofs]
         R = d.site_xmat[self._tcp].reshape(3, 3)
         e_pos = self._target_pos - d.site_xpos[self._tcp]
-        e_rot = 0.5 * (np.cross(R[:, 0], self._target_R[:, 0]) + np.cross(R[:, 1], self._target_R[:, 1])
-                       + np.cross(R[:, 2], self._target_R[:, 2]))
+        # orientation error 0.5 * sum_i r_i x rd_i (columns of the current and target rotations)
+        M = self._target_R @ R.T
+        e_rot = 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
         e = np.concatenate([e_pos, e_rot])
+        # damped least squares: dq = J^T (J J^T + lambda^2 I)^-1 e
         lam2 = 1e-3
-        JJt = J @ J.T + lam2 * np.eye(6)
-        Jpinv = J.T @ np.linalg.solve(JJt, np.eye(6))
+        X = np.linalg.solve(J @ J.T + lam2 * np.eye(6), np.column_stack([e, J]))
         q = d.qpos[:7]
-        dq = Jpinv @ e
+        dq = J.T @ X[:, 0]
         # null space: drift gently toward the home posture (keeps the elbow up)
-        dq += (np.eye(7) - Jpinv @ J) @ (0.05 * (robot.HOME_Q - q))
+        dq += (0.05 * (robot.HOME_Q - q)) - J.T @ (X[:, 1:] @ (0.05 * (robot.HOME_Q - q)))
         dq = np.clip(dq, -0.25, 0.25)
         return np.clip(q + dq, self._lo, self._hi)
 
@@ -228,8 +230,8 @@ class DrawerEnv:
         g = d.contact.geom[:n]
         dist = d.contact.dist[:n]
         with_obj = ((g[:, 0] == self._obj_geom) | (g[:, 1] == self._obj_geom)) & (dist < 0.002)
-        other = np.where(g[:, 0] == self._obj_geom, g[:, 1], g[:, 0])[with_obj]
-        return bool(np.isin(other, self._pad_geoms[0]).any()), bool(np.isin(other, self._pad_geoms[1]).any())
+        side = self._pad_side[np.where(g[:, 0] == self._obj_geom, g[:, 1], g[:, 0])[with_obj]]
+        return bool((side == 1).any()), bool((side == 2).any())
 
     def _obj_in_tray(self):
         """Broccoli centre inside the tray's footprint and low (resting on the tray floor)."""
@@ -317,3 +319,29 @@ class DrawerEnv:
         for r in self._renderers.values():
             r.close()
         self._renderers = {}
+
+
+def benchmark(n_lowdim=2000, n_image=300, seed=0):
+    """Control steps per second with a smooth random policy: low-dim, then both cameras rendering."""
+    import time
+
+    out = {}
+    for mode, n in (("lowdim", n_lowdim), ("image", n_image)):
+        env = DrawerEnv(obs=mode, seed=seed)
+        rng = np.random.default_rng(seed)
+        a = np.zeros(7)
+        t0 = time.perf_counter()
+        for i in range(n):
+            if i % 200 == 0:
+                env.reset()
+            a = 0.9 * a + 0.1 * rng.uniform(-1, 1, 7)
+            env.step(a)
+        out[mode] = n / (time.perf_counter() - t0)
+        env.close()
+    return out
+
+
+if __name__ == "__main__":
+    # python -m gib.env   (pin to one core with: taskset -c 0 python -m gib.env)
+    r = benchmark()
+    print(f"low-dim: {r['lowdim']:.0f} control steps/s; both 84x84 cameras: {r['image']:.0f} control steps/s")

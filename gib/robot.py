@@ -164,7 +164,7 @@ def scene_xml(timestep: float = 0.004) -> str:
     <light pos="0.4 0 1.5" dir="0 0 -1" diffuse="0.7 0.7 0.7" specular="0.1 0.1 0.1"/>
     <light pos="1.2 -0.6 1.0" dir="-0.6 0.4 -0.6" diffuse="0.4 0.4 0.4"/>
     <geom name="table" class="static" type="plane" size="1.2 1.2 0.02" rgba="0.5 0.46 0.4 1"/>
-    <camera name="agentview" {_lookat([0.85, 0.42, 0.42], [0.45, -0.06, 0.06])} fovy="55"/>
+    <camera name="agentview" {_lookat([0.85, 0.42, 0.42], [0.46, -0.04, 0.06])} fovy="45"/>
     <body name="base" pos="0 0 0">
       <geom class="link" type="cylinder" size="0.08 0.05" pos="0 0 0.05" rgba="0.3 0.3 0.3 1"/>
       {_panda_bodies()}

@@ -132,13 +132,14 @@ def test_placed_outside_releases_on_the_table(c, env):
 def test_partial_close_stops_half_way(c, env):
     rec, demo, good, errs = run_demo(c, env, 4, errors={2: "partial_close"})
     assert list(good) == [1, 1, 0] and errs[2] == "partial_close"
-    t0 = event_time(demo, "partial_close")
+    t_stop = event_time(demo, "partial_close")
     opening = rec["obs"]["object"][:, 7]
-    # the push stops with the drawer still clearly open, then the hand backs off
-    t_back = t0 + first(np.diff(rec["obs"]["robot0_eef_pos"][t0:, 0]) < -0.004)
-    frac = opening[t_back] / opening[t0]
-    assert 0.25 < frac < 0.75
-    assert rec["signals"]["close"][:t_back + 1].sum() == 0
+    t0 = first(rec["signals"]["place"])  # the close subtask starts, drawer fully open
+    # the push stops with the drawer still clearly open ...
+    assert 0.25 < opening[t_stop] / opening[t0] < 0.75
+    assert rec["signals"]["close"][:t_stop + 1].sum() == 0
+    # ... and the hand backs off (moves toward the robot) right after
+    assert rec["obs"]["robot0_eef_pos"][t_stop + 8, 0] < rec["obs"]["robot0_eef_pos"][t_stop, 0] - 0.01
 
 
 def test_incomplete_demo_labels_never_attempted(c, env):
