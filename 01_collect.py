@@ -105,7 +105,7 @@ class Demonstrator:
     It steers the controller's target pose (as a human steers a SpaceMouse
     cursor) and decides from the simulator state when a waypoint is reached.
     errors: {subtask index: error kind}; stop_after: number of subtasks attempted.
-    After running, `events` lists (step, text) for figures and `outcome` per subtask.
+    After running, `events` lists (step, what happened), stored per demo and used by the figures.
     """
 
     def __init__(self, env: DrawerEnv, rng, style: Style, errors=None, stop_after=3):
@@ -384,7 +384,7 @@ def subtask_bounds(signals, T):
     return bounds
 
 
-def record(env: DrawerEnv, demo: Demonstrator, seed: int, with_images: bool):
+def record(env: DrawerEnv, demo: Demonstrator, seed: int):
     """Run one demonstrator episode; return arrays in the HDF5 layout, or None if nothing was done."""
     obs = env.reset(seed=seed)
     rows = {k: [] for k in ("actions", "states", "rewards", "dones")}
@@ -655,7 +655,7 @@ def main(args):
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
         demo = Demonstrator(env, rng, expert_style(rng))
-        rec = record(env, demo, seed, args.obs == "image")
+        rec = record(env, demo, seed)
         expert_tries += 1
         if expert_tries > 3 * args.n_expert + 10:
             raise UserError(f"the expert failed {expert_tries - expert_ok} of {expert_tries} episodes: "
@@ -670,7 +670,7 @@ def main(args):
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
         demo = Demonstrator(env, rng, lay_style(rng), errors=errors, stop_after=stop_after)
-        rec = record(env, demo, seed, args.obs == "image")
+        rec = record(env, demo, seed)
         good, errs = label(rec, demo)
         rec.update(operator="lay", good=good, errors=errs, seed=seed, events=demo.events)
         demos.append(rec)

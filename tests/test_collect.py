@@ -28,7 +28,7 @@ def run_demo(c, env, seed, errors=None, lay=True, stop_after=3):
     rng = np.random.default_rng(seed)
     style = c.lay_style(rng) if lay else c.expert_style(rng)
     demo = c.Demonstrator(env, rng, style, errors=errors, stop_after=stop_after)
-    rec = c.record(env, demo, seed, False)
+    rec = c.record(env, demo, seed)
     good, errs = c.label(rec, demo)
     return rec, demo, good, errs
 
