@@ -68,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cond-max", type=float, default=1e6,
                    help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
     p.add_argument("--lof-neighbors", type=int, default=20, help="lof: n_neighbors")
-    p.add_argument("--deminf-steps", type=int, default=1500, help="deminf: VAE training steps")
+    p.add_argument("--deminf-steps", type=int, default=1000, help="deminf: VAE training steps")
     p.add_argument("--deminf-chunk", type=int, default=8, help="deminf: action chunk length H")
     p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs)")
     return p
@@ -286,47 +286,58 @@ def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho,
     save_figure(fig, path)
 
 
-def plot_latent_pca(path, z, B, starts, gt_good, w_binary, gaussians, subtask_names, seed=0):
+def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_max, seed=0):
+    """Latents of each subtask whitened by its good-demo Gaussian, on their top two principal axes.
+
+    u = Lambda^-1/2 V^T (z - mu^j) makes N(mu^j, Sigma^j) the unit normal, so |u| = d of
+    Eq. 6. The two axes shown are the principal axes of u over ALL demos' steps of the
+    subtask (no ground truth used): where the data spread beyond the good demos' Gaussian.
+    """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Ellipse
 
     N, k, _ = B.shape
     rng = np.random.default_rng(seed)
-    fig, axes = plt.subplots(1, k, figsize=(5 * k, 4.6))
+    fig, axes = plt.subplots(1, k, figsize=(5.2 * k, 4.8))
     axes = np.atleast_1d(axes)
     for j, ax in enumerate(axes):
         g = gaussians[j]
-        # PCA axes of this subtask's Gaussian (the top two eigenvectors of Sigma^j)
         lam, V = np.linalg.eigh(g["Sigma"])
-        W = V[:, ::-1][:, :2]
-        for lab in (1, -1, 0):
-            rows = [np.arange(starts[i] + B[i, j, 0], starts[i] + B[i, j, 1]) for i in range(N) if gt_good[i, j] == lab]
-            rows = np.concatenate(rows) if rows else np.zeros(0, int)
-            if not len(rows):
+        W = V / np.sqrt(np.maximum(lam, max(float(lam.max()), 1e-12) / cond_max))   # whitening, same floor as Eq. 6
+        rows = {lab: [np.arange(starts[i] + B[i, j, 0], starts[i] + B[i, j, 1]) for i in range(N) if gt_good[i, j] == lab]
+                for lab in (1, -1, 0)}
+        rows = {lab: np.concatenate(r) if r else np.zeros(0, int) for lab, r in rows.items()}
+        allrows = np.concatenate(list(rows.values()))
+        if not len(allrows):
+            continue
+        U = (z[allrows] - g["mu"]) @ W
+        P = np.linalg.svd(U - U.mean(0), full_matrices=False)[2][:2].T               # top two principal axes
+        for lab, cap, alpha, size in ((0, 2000, 0.45, 5), (-1, 1500, 0.45, 5), (1, 4000, 0.3, 4)):  # good on top
+            r = rows[lab]
+            if not len(r):
                 continue
-            if len(rows) > 3000:
-                rows = rng.choice(rows, 3000, replace=False)
-            P = (z[rows] - g["mu"]) @ W
-            ax.scatter(P[:, 0], P[:, 1], s=4, alpha=0.35 if lab != 0 else 0.6, c=GT_COLOR[lab],
-                       label=f"steps of {GT_LABEL[lab]} subtasks", rasterized=True)
-        C = W.T @ g["Sigma"] @ W
-        ev, evec = np.linalg.eigh(C)
-        ang = np.degrees(np.arctan2(evec[1, -1], evec[0, -1]))
-        for s in (1, 2, 3):
-            ax.add_patch(Ellipse((0, 0), 2 * s * np.sqrt(ev[-1]), 2 * s * np.sqrt(ev[0]), angle=ang,
-                                 fill=False, color="k", lw=1, ls="-" if s == 1 else ":"))
+            if len(r) > cap:
+                r = rng.choice(r, cap, replace=False)
+            Q = ((z[r] - g["mu"]) @ W) @ P
+            ax.scatter(Q[:, 0], Q[:, 1], s=size, alpha=alpha, c=GT_COLOR[lab], rasterized=True, linewidths=0)
+        t = np.linspace(0, 2 * np.pi, 200)
+        for rad in (1, 2, 3):
+            ax.plot(rad * np.cos(t), rad * np.sin(t), "k-" if rad == 1 else "k:", lw=1)
         ax.plot(0, 0, "k+", ms=12, mew=2)
-        ax.set_title(f"subtask '{subtask_names[j]}': Gaussian from {g['n']} good-demo steps", fontsize=10)
-        ax.set_xlabel("PC 1 of Sigma^j")
-        ax.set_ylabel("PC 2 of Sigma^j")
+        ax.set_xscale("symlog", linthresh=3)
+        ax.set_yscale("symlog", linthresh=3)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"subtask '{subtask_names[j]}' (Gaussian from {g['n']} steps of w = 1 demos)", fontsize=10)
+        ax.set_xlabel("whitened principal axis 1 (symlog)")
+        ax.set_ylabel("whitened principal axis 2 (symlog)")
         handles = [Line2D([], [], ls="", marker="o", color=GT_COLOR[lab], label=f"steps of {GT_LABEL[lab]} subtasks")
-                   for lab in (1, 0, -1) if (gt_good[:, j] == lab).any()]
+                   for lab in (1, 0, -1) if len(rows[lab])]
         handles += [Line2D([], [], ls="", marker="+", color="k", ms=8, mew=2, label="mu^j"),
                     Line2D([], [], color="k", label="1 sigma of N(mu^j, Sigma^j)"),
                     Line2D([], [], color="k", ls=":", label="2, 3 sigma")]
         ax.legend(handles=handles, fontsize=7, loc="best")
-    fig.suptitle("BED latents z per subtask, projected on the top two axes of the subtask's Gaussian (Eq. 5)")
+    fig.suptitle("BED latents z of each subtask, whitened by its good-demo Gaussian (Eq. 5): "
+                 "distance from the centre is the Mahalanobis d of Eq. 6", fontsize=11)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -397,6 +408,8 @@ def main(args):
         raise UserError(f"--cond-max {args.cond_max} must be > 1")
     check_writable(out)
     check_writable(detect_out)
+    if args.figures and args.method == "gib":
+        check_writable(Path(args.figures) / "scores_ranked.png")
     seed_everything(args.seed)
 
     D, bed, B, k, subtask_names, T = load_inputs(args)
@@ -489,7 +502,7 @@ def main(args):
         fig_dir = Path(args.figures)
         plot_scores_ranked(fig_dir / "scores_ranked.png", scores, beta, present, gt_good, subtask_names,
                            args.rho, metrics["auroc"] if metrics else None, "GiB")
-        plot_latent_pca(fig_dir / "latent_pca.png", z, B, starts, gt_good, w_binary, gaussians, subtask_names)
+        plot_latent_pca(fig_dir / "latent_pca.png", z, B, starts, gt_good, gaussians, subtask_names, args.cond_max)
         for i in pick_plot_demos(args.plot_demos, names, scores, gt_good, operators):
             plot_mahalanobis_demo(fig_dir / f"mahalanobis_{names[i]}.png", names[i], i, d, B, starts, scores, beta,
                                   gt_good, gt_errors, subtask_names, operators[i])

@@ -45,12 +45,14 @@ def action_chunks(actions: np.ndarray, H: int) -> np.ndarray:
     return actions[idx].reshape(T, -1)
 
 
-def train_vae_embed(x: np.ndarray, latent_dim: int = 8, steps: int = 1500, batch: int = 256,
+def train_vae_embed(x: np.ndarray, latent_dim: int = 8, steps: int = 1000, batch: int = 256,
                     lr: float = 1e-3, kl_weight: float = 1e-3, seed: int = 0) -> np.ndarray:
     """Fit a small MLP VAE on standardised x and return the posterior means (T, latent_dim)."""
     import torch
     from torch import nn
 
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a tiny MLP: one thread is faster than contended several
     g = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
     x = np.asarray(x, dtype=np.float32)
@@ -72,36 +74,48 @@ def train_vae_embed(x: np.ndarray, latent_dim: int = 8, steps: int = 1500, batch
         opt.step()
     with torch.no_grad():
         mu, _ = enc(X).chunk(2, dim=1)
+    torch.set_num_threads(threads)
     return mu.numpy().astype(np.float64)
 
 
-def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, k: int = 5, seed: int = 0) -> np.ndarray:
+def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, k: int = 5, batch: int = 1024, passes: int = 4,
+                     seed: int = 0) -> np.ndarray:
     """KSG estimator (Kraskov et al. 2004, algorithm 1), each sample's term.
 
-    I_i = psi(k) + psi(N) - psi(n_x,i + 1) - psi(n_y,i + 1), with eps_i the max-norm
+    I_i = psi(k) + psi(n) - psi(n_x,i + 1) - psi(n_y,i + 1), with eps_i the max-norm
     distance from sample i to its k-th neighbour in the joint space (x, y) and
     n_x,i, n_y,i the numbers of other samples strictly closer than eps_i in x alone
-    and in y alone. mean(I_i) is the KSG estimate of I(X; Y) in nats.
+    and in y alone. mean(I_i) estimates I(X; Y) in nats.
+    Samples are split into random batches of `batch` (n = the batch size), distances
+    are brute force within a batch, and each sample's term is averaged over `passes`
+    random splits: linear in the number of samples, and DemInf too estimates in batches.
     A tiny jitter (1e-8 of each column's spread) breaks exact ties.
     """
-    from scipy.spatial import cKDTree
-
     rng = np.random.default_rng(seed)
     x = np.asarray(x, np.float64).reshape(len(x), -1)
     y = np.asarray(y, np.float64).reshape(len(y), -1)
     x = x + rng.normal(0, 1e-8, x.shape) * (x.std(0) + 1e-12)
     y = y + rng.normal(0, 1e-8, y.shape) * (y.std(0) + 1e-12)
     N = len(x)
-    xy = np.concatenate([x, y], axis=1)
-    eps = cKDTree(xy).query(xy, k=k + 1, p=np.inf)[0][:, -1]
-    r = np.nextafter(eps, 0)  # strictly closer than eps
-    nx = cKDTree(x).query_ball_point(x, r, p=np.inf, return_length=True) - 1
-    ny = cKDTree(y).query_ball_point(y, r, p=np.inf, return_length=True) - 1
-    return digamma(k) + digamma(N) - digamma(nx + 1) - digamma(ny + 1)
+    if N <= k:
+        raise ValueError(f"KSG needs more than k={k} samples, got {N}")
+    n_batches = max(1, int(round(N / batch)))
+    total = np.zeros(N)
+    for _ in range(passes if n_batches > 1 else 1):
+        for ix in np.array_split(rng.permutation(N), n_batches):
+            dx = np.abs(x[ix, None, :] - x[None, ix, :]).max(-1)     # max-norm distances within the batch
+            dy = np.abs(y[ix, None, :] - y[None, ix, :]).max(-1)
+            dxy = np.maximum(dx, dy)
+            np.fill_diagonal(dxy, np.inf)
+            eps = np.partition(dxy, k - 1, axis=1)[:, k - 1]        # distance to the k-th neighbour
+            nx = (dx < eps[:, None]).sum(1) - 1                      # minus the sample itself
+            ny = (dy < eps[:, None]).sum(1) - 1
+            total[ix] += digamma(k) + digamma(len(ix)) - digamma(nx + 1) - digamma(ny + 1)
+    return total / (passes if n_batches > 1 else 1)
 
 
 def deminf_demo_scores(states: list, actions: list, H: int = 8, latent_dim: int = 8, k: int = 5,
-                       vae_steps: int = 1500, seed: int = 0):
+                       vae_steps: int = 1000, seed: int = 0):
     """DemInf quality per demo (higher = better) and every sample's MI term.
 
     states: list of (T_i, S) arrays; actions: list of (T_i, A) arrays.
