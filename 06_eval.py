@@ -314,7 +314,8 @@ def plot_success(agg, names, path, eps):
     ax.set_xticks(np.arange(len(methods)))
     ax.set_xticklabels([f"{METHOD_LABEL.get(m, m)}\n({len(agg[m]['seeds'])} seed{'s' if len(agg[m]['seeds']) > 1 else ''})"
                         for m in methods], fontsize=8)
-    ax.set_ylim(0, 1.05)
+    ax.set_ylim(0, 1.2)
+    ax.set_yticks(np.linspace(0, 1, 6))
     ax.set_ylabel("success rate")
     ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)")
     ax.legend(ncol=len(cols), fontsize=8, loc="upper left")
