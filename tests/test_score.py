@@ -242,3 +242,10 @@ def test_missing_or_mismatched_inputs(score, pipeline):
     with pytest.raises(UserError, match="rerun 02_bed.py"):
         score.main(score.build_parser().parse_args(base + ["--bed", str(pipeline["bed"])]))
     assert not out.exists()
+
+
+def test_no_good_demo_falls_back_without_crashing(score, pipeline):
+    synth_bed(pipeline["h5"], pipeline["bed"], w_binary=[0] * len(pipeline["demos"]))   # BED rejected everything
+    res, m = run(score, pipeline, "gib", rho=3)
+    present = ~np.isnan(m["scores"])
+    assert np.isfinite(m["scores"][present]).all() and (m["beta"] == 0).sum() == 3
