@@ -295,6 +295,7 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
     """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter
 
     N, k, _ = B.shape
     rng = np.random.default_rng(seed)
@@ -326,6 +327,8 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
         ax.plot(0, 0, "k+", ms=12, mew=2)
         ax.set_xscale("symlog", linthresh=3)
         ax.set_yscale("symlog", linthresh=3)
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"subtask '{subtask_names[j]}' (Gaussian from {g['n']} steps of w = 1 demos)", fontsize=10)
         ax.set_xlabel("whitened principal axis 1 (symlog)")
@@ -342,7 +345,7 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
     save_figure(fig, path)
 
 
-def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt_errors, subtask_names, operator):
+def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt_errors, subtask_names, operator, cut):
     import matplotlib.pyplot as plt
 
     k = B.shape[1]
@@ -364,6 +367,8 @@ def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt
             ax.axvline(s, color="tab:red", ls="--", lw=1.2)
     ax.plot(np.arange(T), di, color="tab:blue", lw=1.2, label="d(z_t, mu^j, Sigma^j), Eq. 6")
     ax.plot([], [], "k:", label="subtask score (mean d)")
+    if cut is not None:
+        ax.axhline(cut, color="0.35", ls="-.", lw=1, label="rho cut: scores above it get beta = 0")
     ax.plot([], [], color="tab:red", ls="--", label="subtask boundary")
     ax.set_yscale("log")
     ax.set_ylim(top=ax.get_ylim()[1] * 6)
@@ -503,9 +508,11 @@ def main(args):
         plot_scores_ranked(fig_dir / "scores_ranked.png", scores, beta, present, gt_good, subtask_names,
                            args.rho, metrics["auroc"] if metrics else None, "GiB")
         plot_latent_pca(fig_dir / "latent_pca.png", z, B, starts, gt_good, gaussians, subtask_names, args.cond_max)
+        ranked = np.sort(scores[present])[::-1]
+        cut = float((ranked[args.rho - 1] + ranked[args.rho]) / 2) if 0 < args.rho < len(ranked) else None
         for i in pick_plot_demos(args.plot_demos, names, scores, gt_good, operators):
             plot_mahalanobis_demo(fig_dir / f"mahalanobis_{names[i]}.png", names[i], i, d, B, starts, scores, beta,
-                                  gt_good, gt_errors, subtask_names, operators[i])
+                                  gt_good, gt_errors, subtask_names, operators[i], cut)
         print(f"wrote figures in {fig_dir}/: scores_ranked.png, latent_pca.png, mahalanobis_<demo>.png")
 
     save_npz(out, demo_names=np.array(names, dtype=str), scores=scores, beta=beta, step_weight=step_weight,
