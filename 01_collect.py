@@ -43,7 +43,7 @@ from tqdm import tqdm
 
 from gib import robot
 from gib.env import DrawerEnv
-from gib.io import IMAGE_KEYS, LOWDIM_KEYS, UserError, atomic_path, check_writable, run_cli, save_figure
+from gib.io import IMAGE_KEYS, UserError, atomic_path, check_writable, run_cli, save_figure
 
 SUBTASKS = list(DrawerEnv.SUBTASK_NAMES)
 ERROR_KINDS = {  # which errors a lay user can make in each subtask (cycled, so kinds are balanced)

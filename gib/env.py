@@ -29,7 +29,18 @@ Subtask predicates (MimicGen-style, instantaneous, from the simulator state):
     place  the broccoli rests inside the drawer tray, touched by neither finger
     close  the drawer is shut (opening < CLOSED_TOL) with the broccoli inside the tray
 info["success"]: all three subtasks have been done (pick and place at some time
-since reset, and the drawer is closed over the released broccoli now).
+since reset, and the drawer is closed over the released broccoli now);
+info["subtasks_done"]: which predicates have held at some step since reset.
+done = success or `horizon` steps.
+
+State (`get_state` / `set_state`, the HDF5 `states` rows): MuJoCo's
+mj_getState with time, qpos, qvel, actuator filter state and ctrl (50 numbers).
+set_state(states[t]) reproduces obs and signals of step t exactly.
+
+Helpers the scripted demonstrators use (privileged simulator state):
+object_pose(), eef_pose(), target_pose(), handle_pos(), tray_pos(),
+drawer_opening(), subtasks_done(). Speed: `python -m gib.env` prints control
+steps per second, low-dim and with both cameras.
 """
 from __future__ import annotations
 
