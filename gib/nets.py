@@ -1,0 +1,203 @@
+"""The BED networks (paper section "BED model and Baselines"): encoder phi and action head.
+
+    phi:  state s -> latent z in R^d
+          one small MLP per low-dim observation group   (paper: an MLP per low-dim input)
+          one small CNN + spatial softmax per camera    (paper: a ResNet-18 per camera)
+          a fusion MLP over the concatenated features
+          a fixed standardisation of the output         (see Deviation below)
+    pi_hat_theta: z -> a in R^7, a three-layer MLP      (paper: "a three-layer MLP, action decoder")
+
+`load_bed_encoder("data/bed.pt")` rebuilds phi from the checkpoint written by
+02_bed.py, with its normalisation statistics, so anyone can embed new data:
+
+    enc = load_bed_encoder("data/bed.pt")
+    z = enc.embed(obs)          # obs: {key: (T, ...) array} as in the HDF5; z: (T, d) float32
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from gib.io import UserError, require_file
+
+
+def mlp(sizes, final_act=False):
+    """Linear layers with ReLU between them (and after the last one if final_act)."""
+    layers = []
+    for i in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2 or final_act:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class SpatialSoftmax(nn.Module):
+    """(B, C, H, W) feature maps -> (B, 2C): the expected (x, y) image position of each channel.
+
+    A softmax over the H*W positions of each channel gives a distribution; its mean
+    position is a "keypoint" in [-1, 1]^2 (Levine et al. 2016; robomimic's image encoder).
+    """
+
+    def __init__(self, h, w):
+        super().__init__()
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, h), torch.linspace(-1, 1, w), indexing="ij")
+        self.register_buffer("pos", torch.stack([xs.reshape(-1), ys.reshape(-1)], 1))  # (H*W, 2)
+
+    def forward(self, x):
+        b, c, h, w = x.shape
+        p = torch.softmax(x.reshape(b, c, h * w), dim=-1)  # (B, C, H*W)
+        return (p @ self.pos).reshape(b, 2 * c)             # (B, 2C)
+
+
+class ConvEncoder(nn.Module):
+    """A small CNN for one camera: 3 conv layers, spatial softmax, a linear layer."""
+
+    def __init__(self, image_size=84, channels=32, out_dim=64):
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(3, channels, 5, stride=2), nn.ReLU(),
+            nn.Conv2d(channels, channels, 3), nn.ReLU(),
+            nn.Conv2d(channels, channels, 3),
+        )
+        with torch.no_grad():
+            h = self.conv(torch.zeros(1, 3, image_size, image_size)).shape[-1]
+        self.softmax = SpatialSoftmax(h, h)
+        self.out = nn.Sequential(nn.Linear(2 * channels, out_dim), nn.ReLU())
+
+    def forward(self, img):  # img: (B, 3, H, W) float in [-0.5, 0.5]
+        return self.out(self.softmax(self.conv(img)))
+
+
+class Encoder(nn.Module):
+    """phi: a dict of observation tensors -> z (B, d).
+
+    config: {"lowdim": {key: dim}, "images": [key, ...], "image_size": int, "d": int,
+             "group_hidden": int, "fusion_hidden": int}
+    Low-dim inputs are expected already normalised (see `Normaliser`), images as
+    (B, H, W, 3) uint8 or float; the encoder scales them to [-0.5, 0.5] itself.
+
+    Deviation (collapse of z): the goal and path terms of Eq. 3 are smallest when every
+    latent is the same point. To make that impossible the fusion MLP's output u is
+    standardised per dimension, z = (u - mean) / std, with the statistics of the batch
+    while training (BatchNorm without learnable scale; the scale of z cannot shrink)
+    and fixed statistics, stored in the checkpoint, afterwards.
+    """
+
+    def __init__(self, config):
+        super().__init__()
+        self.config = dict(config)
+        gh, fh, d = config["group_hidden"], config["fusion_hidden"], config["d"]
+        self.lowdim_keys = list(config["lowdim"])
+        self.image_keys = list(config["images"])
+        self.groups = nn.ModuleDict({k: mlp([n, gh, gh], final_act=True) for k, n in config["lowdim"].items()})
+        self.cameras = nn.ModuleDict({k: ConvEncoder(config["image_size"], out_dim=gh) for k in self.image_keys})
+        n_feat = gh * (len(self.lowdim_keys) + len(self.image_keys))
+        self.fusion = mlp([n_feat, fh, d])
+        self.norm = nn.BatchNorm1d(d, affine=False, momentum=None)  # momentum=None: exact running average
+
+    def features(self, obs):
+        """u: the fusion MLP's output, before the standardisation."""
+        feats = [self.groups[k](obs[k]) for k in self.lowdim_keys]
+        for k in self.image_keys:
+            x = obs[k].float()
+            x = x.permute(0, 3, 1, 2) / 255.0 - 0.5
+            feats.append(self.cameras[k](x))
+        return self.fusion(torch.cat(feats, dim=-1))
+
+    def forward(self, obs):
+        return self.norm(self.features(obs))
+
+    @torch.no_grad()
+    def set_latent_stats(self, u):
+        """Fix the standardisation to the mean/variance of u (all steps of the data set)."""
+        self.norm.running_mean.copy_(u.mean(0))
+        self.norm.running_var.copy_(u.var(0, unbiased=False).clamp_min(1e-8))
+
+
+class ActionHead(nn.Module):
+    """pi_hat_theta's decoder: z -> predicted action, a three-layer MLP."""
+
+    def __init__(self, d, action_dim=7, hidden=128):
+        super().__init__()
+        self.net = mlp([d, hidden, hidden, action_dim])
+
+    def forward(self, z):
+        return self.net(z)
+
+
+class Normaliser:
+    """Per-key mean/std of the low-dim observations (images are scaled inside the encoder)."""
+
+    def __init__(self, stats):
+        self.stats = {k: (np.asarray(m, np.float32), np.asarray(s, np.float32)) for k, (m, s) in stats.items()}
+
+    @classmethod
+    def fit(cls, arrays: dict):
+        stats = {}
+        for k, x in arrays.items():
+            x = np.asarray(x, np.float64).reshape(len(x), -1)
+            stats[k] = (x.mean(0), np.maximum(x.std(0), 1e-3))  # floor: constant inputs stay finite
+        return cls(stats)
+
+    def __call__(self, key, x):
+        m, s = self.stats[key]
+        return ((np.asarray(x, np.float32).reshape(len(x), -1) - m) / s).astype(np.float32)
+
+    def state_dict(self):
+        return {k: (m.tolist(), s.tolist()) for k, (m, s) in self.stats.items()}
+
+
+class BedEncoder:
+    """phi with its normaliser, ready to embed observation dicts (numpy in, numpy out)."""
+
+    def __init__(self, encoder: Encoder, normaliser: Normaliser):
+        self.encoder = encoder.eval()
+        self.normaliser = normaliser
+        self.keys = encoder.lowdim_keys + encoder.image_keys
+
+    @property
+    def d(self):
+        return self.encoder.config["d"]
+
+    def to_tensors(self, obs: dict, idx=None) -> dict:
+        """HDF5-style obs dict -> encoder input tensors (rows idx, or all)."""
+        missing = [k for k in self.keys if k not in obs]
+        if missing:
+            raise UserError(f"observations lack {missing}, which the BED encoder was trained on")
+        out = {}
+        for k in self.encoder.lowdim_keys:
+            x = obs[k] if idx is None else obs[k][idx]
+            out[k] = torch.from_numpy(self.normaliser(k, x))
+        for k in self.encoder.image_keys:
+            x = obs[k] if idx is None else obs[k][idx]
+            out[k] = torch.from_numpy(np.ascontiguousarray(x))
+        return out
+
+    @torch.no_grad()
+    def embed(self, obs: dict, batch_size=1024) -> np.ndarray:
+        """z for every row of obs: (T, d) float32."""
+        T = len(obs[self.keys[0]])
+        zs = []
+        for s in range(0, T, batch_size):
+            zs.append(self.encoder(self.to_tensors(obs, np.arange(s, min(T, s + batch_size)))))
+        return torch.cat(zs).numpy().astype(np.float32) if zs else np.zeros((0, self.d), np.float32)
+
+
+def encoder_checkpoint(encoder: Encoder, normaliser: Normaliser, extra=None) -> dict:
+    """What data/bed.pt holds: config, encoder weights, normalisation statistics."""
+    ck = {"config": encoder.config, "encoder": encoder.state_dict(), "normaliser": normaliser.state_dict()}
+    ck.update(extra or {})
+    return ck
+
+
+def load_bed_encoder(path="data/bed.pt") -> BedEncoder:
+    """Rebuild phi from a 02_bed.py checkpoint."""
+    p = require_file(path, "02_bed.py")
+    try:
+        ck = torch.load(p, map_location="cpu", weights_only=False)
+        enc = Encoder(ck["config"])
+        enc.load_state_dict(ck["encoder"])
+    except (KeyError, RuntimeError, EOFError) as e:
+        raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
+    return BedEncoder(enc, Normaliser(ck["normaliser"]))
