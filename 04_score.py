@@ -68,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cond-max", type=float, default=1e6,
                    help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
     p.add_argument("--lof-neighbors", type=int, default=20, help="lof: n_neighbors")
+    p.add_argument("--lof-features", default="latent", choices=["latent", "state"],
+                   help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
     p.add_argument("--deminf-steps", type=int, default=1000, help="deminf: VAE training steps")
     p.add_argument("--deminf-chunk", type=int, default=8, help="deminf: action chunk length H")
     p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs)")
@@ -79,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
 # ----------------------------------------------------------------------------
 def load_inputs(args):
     # only deminf needs observations; the others need lengths and ground truth
-    D = load_demos(args.data, obs_keys=_lowdim_keys(args.data) if args.method == "deminf" else [])
+    needs_obs = args.method == "deminf" or (args.method == "lof" and args.lof_features == "state")
+    D = load_demos(args.data, obs_keys=_lowdim_keys(args.data) if needs_obs else [])
     bed = load_npz(args.bed, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"])
     seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
     names = D["demo_names"]
@@ -466,11 +469,19 @@ def main(args):
     elif args.method == "lof":
         from gib.baselines import lof_scores
         # Deviation: the paper does not say what LOF sees. Here: one fixed-size feature per
-        # subtask, the mean of its BED latents (the same z GiB uses), one LOF per subtask j.
+        # subtask, the mean over its steps of the BED latents (--lof-features latent, the same
+        # z GiB uses: only the detector differs) or of the standardised low-dim observations
+        # (--lof-features state, a detector on the raw data); one LOF per subtask j.
+        if args.lof_features == "latent":
+            x = z
+        else:
+            x = np.concatenate([np.concatenate([np.asarray(dm["obs"][key], np.float64).reshape(len(dm["actions"]), -1)
+                                                for key in sorted(dm["obs"])], 1) for dm in demos])
+            x = (x - x.mean(0)) / (x.std(0) + 1e-8)
         scores = np.full((N, k), np.nan)
         for j in range(k):
             ix = np.flatnonzero(present[:, j])
-            feats = np.stack([z[starts[i] + B[i, j, 0]:starts[i] + B[i, j, 1]].mean(0) for i in ix]) if len(ix) else None
+            feats = np.stack([x[starts[i] + B[i, j, 0]:starts[i] + B[i, j, 1]].mean(0) for i in ix]) if len(ix) else None
             if len(ix):
                 scores[ix, j] = lof_scores(feats, args.lof_neighbors)
         beta = top_rho_beta(scores, present, args.rho)

@@ -23,15 +23,18 @@ from scipy.special import digamma
 def lof_scores(features: np.ndarray, n_neighbors: int = 20) -> np.ndarray:
     """Outlier score per row (higher = more outlying): -negative_outlier_factor_.
 
-    Inliers score about 1. Needs at least 2 rows; n_neighbors is capped at n-1.
+    Columns are standardised first (LOF is distance based). Inliers score about 1.
+    Needs at least 2 rows; n_neighbors is capped at n-1.
     """
     from sklearn.neighbors import LocalOutlierFactor
 
     n = len(features)
     if n < 2:
         return np.ones(n)
+    f = np.asarray(features, np.float64)
+    f = (f - f.mean(0)) / (f.std(0) + 1e-9)
     lof = LocalOutlierFactor(n_neighbors=min(n_neighbors, n - 1))
-    lof.fit(features)
+    lof.fit(f)
     return -lof.negative_outlier_factor_
 
 
