@@ -67,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated demo names for figures/mahalanobis_<demo>.png, or 'auto'")
     p.add_argument("--cond-max", type=float, default=1e6,
                    help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
+    p.add_argument("--aggregate", default="mean", choices=["mean", "p90"],
+                   help="gib: a subtask's score is the mean d over its steps (the paper) or, as a variant "
+                        "that is NOT the paper, the 90th percentile")
     p.add_argument("--lof-neighbors", type=int, default=20, help="lof: n_neighbors")
     p.add_argument("--lof-features", default="latent", choices=["latent", "state"],
                    help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
@@ -146,8 +149,11 @@ def mahalanobis(z: np.ndarray, mu: np.ndarray, Sigma_inv: np.ndarray) -> np.ndar
     return np.sqrt(np.maximum(np.einsum("td,de,te->t", diff, Sigma_inv, diff), 0.0))
 
 
-def gib_scores(z, B, w_binary, starts, cond_max):
-    """Per-step d (sum T_i,) and subtask scores (N, k): the mean d over the subtask's steps."""
+def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean"):
+    """Per-step d (sum T_i,) and subtask scores (N, k): the mean d over the subtask's steps.
+
+    aggregate="p90" scores by the 90th percentile of d instead (not the paper; see --aggregate).
+    """
     N, k, _ = B.shape
     d = np.full(len(z), np.nan)
     scores = np.full((N, k), np.nan)
@@ -174,7 +180,10 @@ def gib_scores(z, B, w_binary, starts, cond_max):
         for i in range(N):
             if len(rows[i]):
                 d[rows[i]] = mahalanobis(z[rows[i]], mu, Sigma_inv)   # Eq. (6)
-                scores[i, j] = d[rows[i]].mean()                     # "averaging across the subtask"
+                if aggregate == "mean":
+                    scores[i, j] = d[rows[i]].mean()                 # "averaging across the subtask"
+                else:
+                    scores[i, j] = np.percentile(d[rows[i]], 90)     # Deviation (opt-in): a high quantile
     return d, scores, gaussians
 
 
@@ -447,7 +456,7 @@ def main(args):
     d = np.full(len(z), np.nan)
     gaussians = None
     if args.method == "gib":
-        d, scores, gaussians = gib_scores(z, B, w_binary, starts, args.cond_max)
+        d, scores, gaussians = gib_scores(z, B, w_binary, starts, args.cond_max, args.aggregate)
         beta = top_rho_beta(scores, present, args.rho)                    # Eq. (2)
         print(f"GiB: Gaussians from the {int(w_binary.sum())}/{N} demos with w = 1 (latent d = {z.shape[1]})")
         for j, g in enumerate(gaussians):

@@ -249,3 +249,11 @@ def test_no_good_demo_falls_back_without_crashing(score, pipeline):
     res, m = run(score, pipeline, "gib", rho=3)
     present = ~np.isnan(m["scores"])
     assert np.isfinite(m["scores"][present]).all() and (m["beta"] == 0).sum() == 3
+
+
+def test_p90_variant_scores_the_90th_percentile(score, pipeline):
+    _, m = run(score, pipeline, "gib", 3, "--aggregate", "p90")
+    B = np.load(pipeline["seg"])["bounds"]
+    a, b = B[1, 1]
+    start = m["episode_ends"][0]
+    assert m["scores"][1, 1] == pytest.approx(np.percentile(m["d"][start + a:start + b], 90), rel=1e-5)
