@@ -61,7 +61,7 @@ reproduce: results/table.md
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_RULES
 data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz
-	$(PY) 04_score.py --method gib --rho $(1) --out $$@
+	$(PY) 04_score.py --method gib --rho $(1) --figures "" --detect-out data/detect_gib_rho$(1).json --out $$@
 runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz
 	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --out $$@
 results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt
