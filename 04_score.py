@@ -268,6 +268,7 @@ def print_metrics(method, m):
 # ----------------------------------------------------------------------------
 GT_COLOR = {1: "tab:green", 0: "tab:red", -1: "0.6"}
 GT_LABEL = {1: "good (ground truth)", 0: "bad (ground truth)", -1: "no label"}
+GT_SHORT = {1: "good", 0: "bad", -1: "no label"}
 
 
 def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho, auroc, method):
@@ -372,8 +373,9 @@ def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt
         ax.axvspan(s, e, color=GT_COLOR[g], alpha=0.15)
         ax.hlines(scores[i, j], s, e, colors="k", linestyles=":", lw=1.5)
         err = f"\n{gt_errors[i][j]}" if gt_errors[i][j] else ""
-        ax.text((s + e) / 2, 0.98, f"{subtask_names[j]}: score {scores[i, j]:.2f}\nbeta = {beta[i, j]}"
-                f" ({GT_LABEL[g].split(' ')[0]}){err}", transform=ax.get_xaxis_transform(), ha="center",
+        ax.text((s + e) / 2, 0.98, f"{subtask_names[j]}: score {scores[i, j]:.2f}\n"
+                f"GiB: beta = {beta[i, j]} ({'kept' if beta[i, j] else 'dropped'})\n"
+                f"truth: {GT_SHORT[g]}{err}", transform=ax.get_xaxis_transform(), ha="center",
                 va="top", fontsize=8)
         if s > 0:
             ax.axvline(s, color="tab:red", ls="--", lw=1.2)
