@@ -112,6 +112,8 @@ def load_dataset(path, mode):
 def path_indices(ends, T):
     """Rows and weights that resample each demo's latent path to T points.
 
+    Deviation (common length T): the paper does not give T; --path-len 32 by default, short
+    enough to be cheap, long enough that the pick/place/close phases each get several points.
     Normalised time tau = 0, 1/(T-1), ..., 1 maps to step p = tau * (T_i - 1) of demo i;
     z_i(tau) = (1 - frac) * z[lo] + frac * z[hi], lo = floor(p), hi = lo + 1 (linear
     interpolation). tau = 1 is the last step exactly, so g_i = z_i(1).
@@ -196,6 +198,8 @@ def train_bed(data, args, log=print):
     phi.train()
     opt = torch.optim.Adam(list(phi.parameters()) + list(head.parameters()), lr=args.lr)
     w = torch.ones(N, requires_grad=True)            # one learnable scalar per demonstration
+    # Deviation (warm-up): for the first --warmup epochs w stays at 1 and only theta trains, so
+    # that the first w steps compare demos under a policy that already fits the majority.
     # Projected gradient descent on w: w <- clip(w - eta * dL/dw, 0, 1). The step is capped at
     # eta <= 1/L, L = 2kN the curvature of the size prior along the all-ones direction: a larger
     # step makes all w_i overshoot together and oscillate.
@@ -217,17 +221,21 @@ def train_bed(data, args, log=print):
         # S random steps of every demo for the action term, and every demo's resampled path
         offs = (torch.rand(N, S, generator=gen) * lengths[:, None]).long()
         rows = (torch.from_numpy(starts)[:, None] + offs).reshape(-1)
-        batch = torch.cat([rows, lo_t.reshape(-1), hi_t.reshape(-1)])
-        z_all = phi(embedder.to_tensors(data["obs"], batch.numpy()))
-        z_bc, z_lo, z_hi = torch.split(z_all, [len(rows), lo_t.numel(), hi_t.numel()])
-        z_path = (1 - frac_t) * z_lo.reshape(N, -1, args.d) + frac_t * z_hi.reshape(N, -1, args.d)
         # Deviation (encoder gradient): by default phi learns from the action term only; the goal
         # and path terms move w, not phi. Measured on the default data set: when they also train
         # phi, phi pulls the demos that currently have w = 1 together, which locks in early
         # mistakes (lay-vs-expert AUROC of r 0.95-0.98 instead of 1.00) and squeezes z of good
         # demos into a near-singular cloud (covariance condition ~1e6 instead of ~1e4).
-        if args.encoder_grad == "bc":
-            z_path = z_path.detach()
+        path_rows = torch.cat([lo_t.reshape(-1), hi_t.reshape(-1)])
+        if args.encoder_grad == "all":   # one batch, gradients through every latent
+            z_all = phi(embedder.to_tensors(data["obs"], torch.cat([rows, path_rows]).numpy()))
+            z_bc, z_lh = z_all[:len(rows)], z_all[len(rows):]
+        else:                            # the path latents need no gradient: embed them without
+            z_bc = phi(embedder.to_tensors(data["obs"], rows.numpy()))
+            with torch.no_grad():
+                z_lh = phi(embedder.to_tensors(data["obs"], path_rows.numpy()))
+        z_lo, z_hi = z_lh.reshape(2, N, -1, args.d)
+        z_path = (1 - frac_t) * z_lo + frac_t * z_hi
         g = z_path[:, -1]                                              # terminal latents g_i
         # Deviation (BC term): the mean over a demo's steps, not the sum, estimated on S random
         # steps per epoch; with the sum, w_i's gradient grows with T_i and a demo's LENGTH alone

@@ -51,13 +51,13 @@ class SpatialSoftmax(nn.Module):
 
 
 class ConvEncoder(nn.Module):
-    """A small CNN for one camera: 3 conv layers, spatial softmax, a linear layer."""
+    """A small CNN for one camera: 3 conv layers, spatial softmax (16 keypoints), a linear layer."""
 
-    def __init__(self, image_size=84, channels=32, out_dim=64):
+    def __init__(self, image_size=84, channels=16, out_dim=64):
         super().__init__()
-        self.conv = nn.Sequential(
+        self.conv = nn.Sequential(                     # 84 -> 40 -> 19 -> 17 (cheap enough for a CPU)
             nn.Conv2d(3, channels, 5, stride=2), nn.ReLU(),
-            nn.Conv2d(channels, channels, 3), nn.ReLU(),
+            nn.Conv2d(channels, channels, 3, stride=2), nn.ReLU(),
             nn.Conv2d(channels, channels, 3),
         )
         with torch.no_grad():
@@ -77,8 +77,12 @@ class Encoder(nn.Module):
     Low-dim inputs are expected already normalised (see `Normaliser`), images as
     (B, H, W, 3) uint8 or float; the encoder scales them to [-0.5, 0.5] itself.
 
+    Deviation (architecture): the paper's ResNet-18 per camera is replaced by the small CNN
+    above (CPU budget); the low-dim groups get a 2-layer MLP each (32 units), the fusion MLP
+    has one hidden layer (64 units).
     Deviation (collapse of z): the goal and path terms of Eq. 3 are smallest when every
-    latent is the same point. To make that impossible the fusion MLP's output u is
+    latent is the same point (with 02_bed.py --encoder-grad all they train phi; by default
+    they do not). To make collapse impossible either way the fusion MLP's output u is
     standardised per dimension, z = (u - mean) / std, with the statistics of the batch
     while training (BatchNorm without learnable scale; the scale of z cannot shrink)
     and fixed statistics, stored in the checkpoint, afterwards.
