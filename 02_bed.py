@@ -224,8 +224,9 @@ def train_bed(data, args, log=print):
         # Deviation (encoder gradient): by default phi learns from the action term only; the goal
         # and path terms move w, not phi. Measured on the default data set: when they also train
         # phi, phi pulls the demos that currently have w = 1 together, which locks in early
-        # mistakes (lay-vs-expert AUROC of r 0.95-0.98 instead of 1.00) and squeezes z of good
-        # demos into a near-singular cloud (covariance condition ~1e6 instead of ~1e4).
+        # mistakes (lay-vs-expert AUROC of r 0.96 instead of 1.00, 28/30 rejected lay instead of
+        # 30/30 with seed 0) and squeezes z of good demos into a near-singular cloud (condition
+        # number of a subtask's covariance 1e7-1e14 instead of ~1e4).
         path_rows = torch.cat([lo_t.reshape(-1), hi_t.reshape(-1)])
         if args.encoder_grad == "all":   # one batch, gradients through every latent
             z_all = phi(embedder.to_tensors(data["obs"], torch.cat([rows, path_rows]).numpy()))
@@ -373,8 +374,10 @@ def validate(args):
     for n in ("d", "epochs", "path_len", "steps_per_demo", "threads"):
         if getattr(args, n) < (2 if n == "path_len" else 1):
             raise UserError(f"--{n.replace('_', '-')} {getattr(args, n)} is too small")
-    if args.warmup < 0 or args.lr <= 0 or args.lr_w <= 0:
-        raise UserError("--warmup must be >= 0 and --lr, --lr-w > 0")
+    if not (0 <= args.warmup < args.epochs):
+        raise UserError(f"--warmup {args.warmup} must be >= 0 and below --epochs {args.epochs} (w never moves otherwise)")
+    if args.lr <= 0 or args.lr_w <= 0:
+        raise UserError("--lr and --lr-w must be > 0")
     if Path(args.out).suffix != ".npz":
         raise UserError(f"--out {args.out} must end in .npz (the checkpoint goes beside it as .pt)")
 
