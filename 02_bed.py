@@ -50,7 +50,7 @@ def build_parser():
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
     p.add_argument("--out", default="data/bed.npz", help="output .npz; the encoder checkpoint goes beside it (.pt)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
-    p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png")
+    p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png ('' to skip)")
     g = p.add_argument_group("Eq. 3")
     g.add_argument("--c", type=float, default=20.0, help="weight of the action-consistency (BC) term")
     g.add_argument("--h", type=float, default=1.0, help="weight of the goal-consistency term")
@@ -387,8 +387,9 @@ def main(args):
     require_file(args.data, "01_collect.py")
     out = check_writable(args.out)
     ckpt = check_writable(out.with_suffix(".pt"))
-    figs = Path(args.figures)
-    check_writable(figs / "bed_weights.png")
+    figs = Path(args.figures) if args.figures else None
+    if figs:
+        check_writable(figs / "bed_weights.png")
     seed_everything(args.seed)
     torch.set_num_threads(args.threads)
 
@@ -404,9 +405,12 @@ def main(args):
              episode_ends=data["ends"].astype(np.int64))
     save_torch(ckpt, encoder_checkpoint(phi, embedder.normaliser, extra=dict(
         head=head.state_dict(), args=vars(args), demo_names=list(data["names"]), w=w.tolist())))
-    plot_weights(hist_w, hist_r, data, args, figs / "bed_weights.png")
-    plot_loss(hist_terms, args, figs / "bed_loss.png")
-    print(f"wrote {out} (z {z.shape}), {ckpt}, {figs / 'bed_weights.png'}, {figs / 'bed_loss.png'}")
+    written = [f"{out} (z {z.shape})", str(ckpt)]
+    if figs:
+        plot_weights(hist_w, hist_r, data, args, figs / "bed_weights.png")
+        plot_loss(hist_terms, args, figs / "bed_loss.png")
+        written += [str(figs / "bed_weights.png"), str(figs / "bed_loss.png")]
+    print("wrote " + ", ".join(written))
     return metrics
 
 

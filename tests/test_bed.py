@@ -156,7 +156,8 @@ def test_artifact_contract_and_encoder_reload(bed, tmp_path, synth_h5):
 def test_deterministic_for_a_seed(bed, tmp_path, synth_h5):
     a, _, _ = run(bed, tmp_path / "a", synth_h5, "--epochs", "80", "--seed", "3")
     b, _, _ = run(bed, tmp_path / "b", synth_h5, "--epochs", "80", "--seed", "3")
-    c, _, _ = run(bed, tmp_path / "c", synth_h5, "--epochs", "80", "--seed", "4")
+    c, _, _ = run(bed, tmp_path / "c", synth_h5, "--epochs", "80", "--seed", "4", "--figures", "")
+    assert not (tmp_path / "c" / "figs").exists()          # '' skips the figures
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
     assert not np.allclose(a["z"], c["z"])
