@@ -24,6 +24,7 @@ def load_stage(name: str):
     if name not in _cache:
         spec = importlib.util.spec_from_file_location(f"stage_{name}", ROOT / f"{name}.py")
         mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod  # dataclasses and pickling look modules up here
         spec.loader.exec_module(mod)
         _cache[name] = mod
     return _cache[name]
