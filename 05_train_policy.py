@@ -48,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (cosine decay, 100 warm-up steps)")
     p.add_argument("--down-dims", type=int, nargs="+", default=[32, 64, 128], help="U-Net channel widths")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (1 is fastest for this small net on a shared 2-core CPU; make -j2 trains two at once)")
+    p.add_argument("--threads", type=int, default=2,
+                   help="torch CPU threads (results are deterministic for a given --seed and --threads); "
+                        "when two trainings share 2 cores (make -j2) use 1: 2 threads x 2 jobs is slower")
     p.add_argument("--out", default="runs/policy_gib_s0.pt", help="checkpoint to write")
     return p
 
