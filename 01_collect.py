@@ -46,6 +46,9 @@ from gib.env import DrawerEnv
 from gib.io import IMAGE_KEYS, UserError, atomic_path, check_writable, run_cli, save_figure
 
 SUBTASKS = list(DrawerEnv.SUBTASK_NAMES)
+# Deviation: the paper's lay users are people with a SpaceMouse whose errors "arose naturally" and
+# are not catalogued; here scripted lay users make these six kinds, chosen from what non-expert
+# teleoperation produces, so that every error is labelled per subtask.
 ERROR_KINDS = {  # which errors a lay user can make in each subtask (cycled, so kinds are balanced)
     0: ["missed_grasp", "pushed_object", "hesitation", "missed_grasp"],
     1: ["dropped", "placed_outside"],
@@ -99,6 +102,7 @@ def lay_style(rng) -> Style:
     return s
 
 
+# Deviation: the demonstrators are scripted and read the simulator state (a person reads the scene).
 class Demonstrator:
     """A scripted teleoperator: a waypoint controller written as a generator of actions.
 

@@ -54,6 +54,8 @@ import numpy as np  # noqa: E402
 
 from gib import robot  # noqa: E402
 
+# Deviation: robosuite's `states` hold time, qpos and qvel only; the actuators' filter state and
+# ctrl are added, or set_state(states[t]) would not replay a demo exactly.
 STATE_SPEC = (mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
               | mujoco.mjtState.mjSTATE_ACT | mujoco.mjtState.mjSTATE_CTRL)
 
@@ -87,6 +89,8 @@ class DrawerEnv:
     PICK_LIFT = 0.03     # m above the table that counts as lifted
     CLOSED_TOL = 0.01    # m of drawer opening that counts as shut
     # initial-state randomisation (uniform ranges)
+    # Deviation: the cabinet does not move between episodes: model parameters are not part of the
+    # MuJoCo state, so randomising them would break the replay of `states`.
     OBJ_X, OBJ_Y, OBJ_YAW = (0.44, 0.54), (0.08, 0.18), (-0.6, 0.6)
     DRAWER_OPEN0 = (0.13, 0.16)
     WORKSPACE = np.array([[0.2, -0.5, 0.0], [0.8, 0.45, 0.45]])
@@ -204,6 +208,8 @@ class DrawerEnv:
 
     def _ik(self):
         """One damped-least-squares step from the current joints toward the target pose."""
+        # Deviation: robosuite drives the Panda with an operational-space controller; here a
+        # damped-least-squares IK step feeds joint position actuators (simpler, fast, no grasp slip).
         m, d = self.model, self.data
         mujoco.mj_jacSite(m, d, self._jac[:3], self._jac[3:], self._tcp)
         J = self._jac[:, self._arm_dofs]

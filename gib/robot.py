@@ -89,6 +89,8 @@ def _panda_bodies() -> str:
     hand = f"""
       <body name="hand" pos="0 0 {PANDA_FLANGE}" quat="{c:.12g} 0 0 {s:.12g}" gravcomp="1">
         <inertial pos="0 0 0.03" mass="0.7" diaginertia="0.002 0.001 0.002"/>
+        <!-- Deviation: the hand's collision box is 2 cm thick, thinner than the real hand,
+             so it does not catch the cabinet top while pushing the drawer. -->
         <geom class="grip" type="box" size="0.01 0.07 0.022" pos="0 0 0.03" rgba="0.9 0.9 0.9 1"/>
         <geom class="visual" type="cylinder" size="0.035 0.01" pos="0 0 0.003" rgba="0.25 0.25 0.25 1"/>
         <site name="tcp" pos="0 0 {TCP_OFFSET}" size="0.005" rgba="1 0 0 0"/>
