@@ -1,7 +1,7 @@
 # gib-reference: two commands on a fresh machine
 #   make reproduce   create .venv, install, run 01 -> 06, print the result table
 #   make test        create .venv, install, run the test suite
-# Targets are files: a rerun skips what is done; `make -j2 reproduce` trains policies in parallel.
+# Targets are files: a rerun skips what is done. reproduce trains JOBS (default 2) policies at once.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -14,6 +14,10 @@ METHODS  ?= all oracle bed lof deminf gib
 RHO      ?= 40
 EPISODES ?= 50
 RHOS     ?= 0 10 20 30 40 50 60
+# Two policies train at once with one torch thread each: on 2 cores that is faster than one
+# at a time with two threads (measured 130 ms/step each, against 240 when oversubscribed).
+JOBS     ?= 2
+THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
 
 .PHONY: reproduce test venv rho-sweep clean
 .DEFAULT_GOAL := reproduce
@@ -44,7 +48,7 @@ data/mask_%.npz: data/demos.hdf5 data/bed.npz data/segments.npz
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
 runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5
-	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask data/mask_$(1).npz --seed $(2) --out $$@
+	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask data/mask_$(1).npz --seed $(2) --threads $(THREADS) --out $$@
 results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -55,7 +59,8 @@ EVALS := $(foreach m,$(METHODS),$(foreach s,$(SEEDS),results/eval_$(m)_s$(s).jso
 results/table.md: $(EVALS)
 	$(PY) 06_eval.py --summarize results/
 
-reproduce: results/table.md
+reproduce: $(VENV)/.installed
+	$(MAKE) -j$(JOBS) results/table.md
 	@cat results/table.md
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
@@ -63,7 +68,7 @@ define RHO_RULES
 data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz
 	$(PY) 04_score.py --method gib --rho $(1) --figures "" --detect-out data/detect_gib_rho$(1).json --out $$@
 runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz
-	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --out $$@
+	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
 results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -71,7 +76,8 @@ $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
 
 RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),results/rho/eval_gib_rho$(r)_s$(s).json))
 
-rho-sweep: $(RHO_EVALS)
+rho-sweep: $(VENV)/.installed
+	$(MAKE) -j$(JOBS) $(RHO_EVALS)
 	$(PY) 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
 
 clean:
