@@ -30,6 +30,17 @@ def load_stage(name: str):
     return _cache[name]
 
 
+@pytest.fixture(scope="module")
+def torch_one_thread():
+    """Small nets: one torch thread is fastest on a shared 2-core machine."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 @pytest.fixture
 def stage():
     return load_stage

@@ -8,13 +8,7 @@ import torch
 from gib.diffusion import EMA, DiffusionPolicy, Normalizer, NoiseSchedule, PolicyConfig, load_policy, make_checkpoint
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Small nets: one thread is fastest on a shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 
 def test_alpha_bar_is_product_of_one_minus_b_and_matches_cosine_closed_form():
