@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, make_checkpoint, resolve_device
+from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
 from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_writable, load_demos, load_npz, run_cli,
                     save_torch, seed_everything)
 
@@ -58,11 +58,6 @@ def build_parser() -> argparse.ArgumentParser:
 # ----------------------------------------------------------------------------
 # data: observation windows, action chunks and their Eq. (2) weights
 # ----------------------------------------------------------------------------
-def stack_obs(demo) -> np.ndarray:
-    """Concatenate the low-dim keys (gib.io.LOWDIM_KEYS order) into (T, obs_dim)."""
-    return np.concatenate([demo["obs"][k].reshape(len(demo["actions"]), -1) for k in LOWDIM_KEYS], 1).astype(np.float32)
-
-
 def window_indices(ends, To: int, Tp: int):
     """Row indices of every sample's observation window and action chunk.
 
@@ -102,7 +97,7 @@ def load_training_data(args):
         raise UserError(f"{args.mask} step_weight has shape {step_weight.shape}, expected ({lengths.sum()},): rerun 04_score.py")
     if not (step_weight > 0).any():
         raise UserError(f"{args.mask} keeps no step (all beta = 0): lower --rho in 04_score.py")
-    O = np.concatenate([stack_obs(d) for d in D["demos"]])
+    O = np.concatenate([flat_obs(d["obs"], LOWDIM_KEYS, T=len(d["actions"])) for d in D["demos"]])
     A = np.concatenate([d["actions"] for d in D["demos"]]).astype(np.float32)
     if A.shape[1] != 7:
         raise UserError(f"{args.data}: actions have {A.shape[1]} dims, expected 7")

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from gib.diffusion import flat_obs
 from gib.io import UserError, atomic_path, check_writable, require_file, run_cli, save_figure, save_json
 
 EVAL_SEED_BASE = 10_000
@@ -69,10 +70,6 @@ def build_parser() -> argparse.ArgumentParser:
 # ----------------------------------------------------------------------------
 # evaluation
 # ----------------------------------------------------------------------------
-def obs_vector(obs: dict, keys) -> np.ndarray:
-    return np.concatenate([np.asarray(obs[k], np.float32).ravel() for k in keys])
-
-
 class OrderedProgress:
     """Subtasks counted in order: subtask j counts once its predicate holds after subtask j-1 was counted."""
 
@@ -97,12 +94,12 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
     names = list(meta.get("subtask_names", DrawerEnv.SUBTASK_NAMES))
     envs = [DrawerEnv.from_env_args(meta["env_args"], seed=int(s), obs="lowdim") for s in seeds]
     first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds)]
-    dim = obs_vector(first[0], cfg.obs_keys).shape[0]
+    dim = flat_obs(first[0], cfg.obs_keys).shape[0]
     if dim != cfg.obs_dim:
         raise UserError(f"the policy expects {cfg.obs_dim} observation dims but the environment gives {dim}: "
                         "retrain with 05_train_policy.py on data collected by this environment")
     E, To, Ta = len(envs), cfg.obs_horizon, cfg.action_horizon
-    hist = np.stack([np.stack([obs_vector(o, cfg.obs_keys)] * To) for o in first])  # (E, To, D), first obs repeated
+    hist = np.stack([np.stack([flat_obs(o, cfg.obs_keys)] * To) for o in first])  # (E, To, D), first obs repeated
     progress = [OrderedProgress(names) for _ in envs]
     success, steps, active = np.zeros(E, bool), np.zeros(E, int), np.ones(E, bool)
     gen = torch.Generator(device=device).manual_seed(int(meta.get("seed", 0)))
@@ -122,7 +119,7 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
                 o, _, done, info = envs[i].step(chunk[b, h])
                 progress[i].update(info["subtask_signals"])
                 hist[i] = np.roll(hist[i], -1, axis=0)
-                hist[i, -1] = obs_vector(o, cfg.obs_keys)
+                hist[i, -1] = flat_obs(o, cfg.obs_keys)
                 steps[i] += 1
                 if info["success"]:
                     success[i] = True

@@ -24,6 +24,7 @@ import copy
 import math
 from dataclasses import asdict, dataclass, field
 
+import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -58,6 +59,16 @@ class PolicyConfig:
         d = dict(d)
         d["down_dims"] = tuple(d["down_dims"])
         return cls(**d)
+
+
+def flat_obs(obs: dict, keys, T=None) -> np.ndarray:
+    """The policy's observation vector: obs[k] for k in keys, flattened and concatenated.
+
+    T=None: one step, (D,) (06's rollouts). T given: a whole demo, (T, D) (05's training
+    data). One function for both, so training and rollout always agree on the layout.
+    """
+    lead = () if T is None else (T,)
+    return np.concatenate([np.asarray(obs[k], np.float32).reshape(*lead, -1) for k in keys], -1)
 
 
 # ----------------------------------------------------------------------------
