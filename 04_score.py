@@ -167,7 +167,8 @@ def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean"):
         if len(X) < 2:
             # Deviation: no good demo has subtask j (or only one step of it): fall back
             # to all demos' steps of subtask j, and to the identity covariance if
-            # even that has fewer than two steps.
+            # even that has fewer than two steps. Why: Eq. (4)'s X^j is then empty and
+            # Eq. (5) undefined (e.g. BED rejected every demo); scoring must still run.
             X = z[np.concatenate(rows)] if any(len(r) for r in rows) else X
             note = "fallback: all demos"
         if len(X) >= 2:
