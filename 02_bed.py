@@ -12,7 +12,8 @@ demonstrations at w = 1:
              + q * sum_i w_i * ||Z - z_i||                                           path consistency
              + k * (m*N - sum_j w_j)^2                                               size prior
 
-phi maps a state to z in R^d; g_i is the latent of demo i's last state, G the
+phi maps a state to z in R^d (here the state and its change since the previous step: a
+Deviation, see DELTA_KEYS); g_i is the latent of demo i's last state, G the
 w-weighted mean of the g_i; z_i is demo i's latent trajectory and Z the
 w-weighted mean of the z_i brought to one common length. Each w_i is clipped to
 [0, 1] after every step and rounded to give w_binary (1 good, 0 bad).
@@ -40,7 +41,8 @@ from tqdm import tqdm
 
 from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_writable, episode_ends, load_demos,
                     require_file, run_cli, save_figure, save_npz, save_torch, seed_everything)
-from gib.nets import ActionHead, BedEncoder, Encoder, Normaliser, encoder_checkpoint
+from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Normaliser, encoder_checkpoint,
+                      with_deltas)
 
 
 def build_parser():
@@ -73,6 +75,10 @@ def build_parser():
                    help="torch CPU threads; the networks are small, so 1 is usually fastest")
     g.add_argument("--obs", choices=["auto", "lowdim"], default="auto",
                    help="auto: low-dim keys plus every camera in the file; lowdim: ignore cameras")
+    g.add_argument("--delta-keys", nargs="*", default=None, metavar="KEY",
+                   help="low-dim keys whose step-to-step change s_t - s_{t-1} phi also sees; default: "
+                        f"those of {' '.join(DELTA_KEYS)} in the file; the flag with no keys: the paper's "
+                        "states only")
     return p
 
 
@@ -92,7 +98,17 @@ def choose_obs_keys(path, mode):
     return lowdim, images
 
 
-def load_dataset(path, mode):
+# Deviation (what phi sees): the paper's phi maps a state s_t to z_t. Here phi also sees the
+# step-to-step change s_t - s_{t-1} of the hand, gripper and object observations (as a frame
+# stack or robomimic's velocity keys would give it). Errors such as hesitating on the spot
+# visit nominal STATES; only their motion is off. Chosen on held-out collections (01_collect.py
+# --seed 1 and 2, never the default data): GiB's subtask AUROC 0.978 -> 0.985 and 0.961 -> 0.975.
+# `--delta-keys` with no keys gives the paper's states-only encoder.
+DELTA_KEYS = ("robot0_eef_pos", "robot0_gripper_qpos", "object")
+
+
+def load_dataset(path, mode, delta_keys=None):
+    """Every step of every demo, concatenated. delta_keys None: those of DELTA_KEYS present."""
     lowdim, images = choose_obs_keys(path, mode)
     D = load_demos(path, obs_keys=lowdim + images)
     demos = D["demos"]
@@ -100,10 +116,18 @@ def load_dataset(path, mode):
     if min(lengths) < 1:
         raise UserError(f"{path}: a demo has no steps; rerun 01_collect.py")
     obs = {k: np.concatenate([d["obs"][k] for d in demos]) for k in lowdim + images}
+    if delta_keys is None:
+        delta_keys = [k for k in DELTA_KEYS if k in lowdim]
+    unknown = [k for k in delta_keys if k not in lowdim]
+    if unknown:
+        raise UserError(f"--delta-keys {' '.join(unknown)}: not among the low-dim obs of {path} ({lowdim})")
+    ends = episode_ends(lengths)
+    obs = with_deltas(obs, delta_keys, ends)
+    lowdim = lowdim + [k + DELTA_SUFFIX for k in delta_keys]
     return dict(
-        names=D["demo_names"], obs=obs, lowdim=lowdim, images=images,
+        names=D["demo_names"], obs=obs, lowdim=lowdim, images=images, delta_keys=list(delta_keys),
         actions=np.concatenate([d["actions"] for d in demos]).astype(np.float32),
-        ends=episode_ends(lengths), lengths=np.array(lengths),
+        ends=ends, lengths=np.array(lengths),
         operator=[d["operator"] for d in demos],
         gt_good=[d["gt_subtask_good"] for d in demos], gt_errors=[d["gt_errors"] for d in demos],
     )
@@ -191,7 +215,7 @@ def train_bed(data, args, log=print):
     image_size = int(data["obs"][data["images"][0]].shape[1]) if data["images"] else 84
     config = dict(lowdim={k: int(np.prod(data["obs"][k].shape[1:])) for k in data["lowdim"]},
                   images=list(data["images"]), image_size=image_size, d=args.d,
-                  group_hidden=32, fusion_hidden=64)
+                  group_hidden=32, fusion_hidden=64, delta_keys=list(data["delta_keys"]))
     phi = Encoder(config)
     head = ActionHead(args.d, action_dim=data["actions"].shape[1])
     embedder = BedEncoder(phi, normaliser)
@@ -393,7 +417,7 @@ def main(args):
     seed_everything(args.seed)
     torch.set_num_threads(args.threads)
 
-    data = load_dataset(args.data, args.obs)
+    data = load_dataset(args.data, args.obs, args.delta_keys)
     N = len(data["names"])
     print(f"{args.data}: {N} demos, {len(data['actions'])} steps; low-dim {data['lowdim']}, cameras {data['images']}")
     phi, head, embedder, w, hist_w, hist_terms, hist_r = train_bed(data, args)

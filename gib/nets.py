@@ -11,7 +11,9 @@
 02_bed.py, with its normalisation statistics, so anyone can embed new data:
 
     enc = load_bed_encoder("data/bed.pt")
-    z = enc.embed(obs)          # obs: {key: (T, ...) array} as in the HDF5; z: (T, d) float32
+    z = enc.embed(obs)          # obs: {key: (T, ...) array} of ONE demo in time order, as in
+                                # the HDF5 (the step-to-step changes are computed from it);
+                                # z: (T, d) float32
 """
 from __future__ import annotations
 
@@ -30,6 +32,27 @@ def mlp(sizes, final_act=False):
         if i < len(sizes) - 2 or final_act:
             layers.append(nn.ReLU())
     return nn.Sequential(*layers)
+
+
+DELTA_SUFFIX = "_delta"
+
+
+def with_deltas(obs: dict, keys, ends=None) -> dict:
+    """obs plus, for each key k in keys, obs[k + "_delta"] = s_t - s_{t-1}: the change since
+    the previous step, computed inside each demo and 0 at a demo's first step.
+
+    obs holds the steps of one or more demos in order; ends (N,) are the demos' exclusive end
+    rows (gib.io.episode_ends), or None for a single demo.
+    """
+    out = dict(obs)
+    for k in keys:
+        x = np.asarray(obs[k], np.float32)
+        dx = np.zeros_like(x)
+        dx[1:] = x[1:] - x[:-1]
+        starts = [0] if ends is None else np.concatenate([[0], np.asarray(ends)[:-1]]).astype(int)
+        dx[starts] = 0.0  # no change across demo boundaries
+        out[k + DELTA_SUFFIX] = dx
+    return out
 
 
 class SpatialSoftmax(nn.Module):
@@ -73,7 +96,9 @@ class Encoder(nn.Module):
     """phi: a dict of observation tensors -> z (B, d).
 
     config: {"lowdim": {key: dim}, "images": [key, ...], "image_size": int, "d": int,
-             "group_hidden": int, "fusion_hidden": int}
+             "group_hidden": int, "fusion_hidden": int, "delta_keys": [key, ...]}
+    A "<key>_delta" entry of "lowdim" is the step-to-step change of <key> (`with_deltas`);
+    "delta_keys" lists the keys whose changes phi sees (missing in old checkpoints: none).
     Low-dim inputs are expected already normalised (see `Normaliser`), images as
     (B, H, W, 3) uint8 or float; the encoder scales them to [-0.5, 0.5] itself.
 
@@ -158,15 +183,20 @@ class BedEncoder:
     def __init__(self, encoder: Encoder, normaliser: Normaliser):
         self.encoder = encoder.eval()
         self.normaliser = normaliser
-        self.keys = encoder.lowdim_keys + encoder.image_keys
+        self.delta_keys = list(encoder.config.get("delta_keys", []))
+        self.keys = [k for k in encoder.lowdim_keys if not k.endswith(DELTA_SUFFIX)] + encoder.image_keys
+        for k in self.delta_keys:
+            if k not in self.keys:
+                self.keys.append(k)
 
     @property
     def d(self):
         return self.encoder.config["d"]
 
     def to_tensors(self, obs: dict, idx=None) -> dict:
-        """HDF5-style obs dict -> encoder input tensors (rows idx, or all)."""
-        missing = [k for k in self.keys if k not in obs]
+        """HDF5-style obs dict, with the "<key>_delta" entries of `with_deltas` -> encoder
+        input tensors (rows idx, or all)."""
+        missing = [k for k in self.keys + [k + DELTA_SUFFIX for k in self.delta_keys] if k not in obs]
         if missing:
             raise UserError(f"observations lack {missing}, which the BED encoder was trained on")
         out = {}
@@ -179,8 +209,15 @@ class BedEncoder:
         return out
 
     @torch.no_grad()
-    def embed(self, obs: dict, batch_size=1024) -> np.ndarray:
-        """z for every row of obs: (T, d) float32."""
+    def embed(self, obs: dict, batch_size=1024, ends=None) -> np.ndarray:
+        """z for every row of obs: (T, d) float32.
+
+        obs is one demo in time order (or several, with their episode ends): the step-to-step
+        changes phi sees are computed here from consecutive rows."""
+        missing = [k for k in self.keys if k not in obs]
+        if missing:
+            raise UserError(f"observations lack {missing}, which the BED encoder was trained on")
+        obs = with_deltas(obs, self.delta_keys, ends)
         T = len(obs[self.keys[0]])
         zs = []
         for s in range(0, T, batch_size):

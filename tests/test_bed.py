@@ -153,6 +153,32 @@ def test_artifact_contract_and_encoder_reload(bed, tmp_path, synth_h5):
     np.testing.assert_allclose(enc.embed(D["demos"][3]["obs"]), out["z"][e[2]:e[3]], atol=1e-5)
 
 
+def test_with_deltas_by_hand():
+    from gib.nets import with_deltas
+
+    x = np.array([[0.0, 5.0], [1.0, 5.0], [3.0, 4.0], [10.0, 0.0], [12.0, 1.0]], np.float32)
+    out = with_deltas({"a": x, "b": x[:, :1]}, ["a"], ends=[3, 5])   # two demos: rows 0-2, 3-4
+    np.testing.assert_array_equal(out["a_delta"], [[0, 0], [1, 0], [2, -1], [0, 0], [2, 1]])
+    assert "b_delta" not in out and out["a"] is x                      # the inputs are kept as they are
+    np.testing.assert_array_equal(with_deltas({"a": x}, ["a"])["a_delta"][3], [7, -4])  # one demo
+
+
+def test_delta_keys_reach_the_encoder(bed, tmp_path, synth_h5):
+    import torch as _torch
+
+    _, _, path = run(bed, tmp_path / "a", synth_h5, "--epochs", "12", "--warmup", "4")
+    ck = _torch.load(path.with_suffix(".pt"), weights_only=False)
+    assert ck["config"]["delta_keys"] == [k for k in bed.DELTA_KEYS if k in ck["config"]["lowdim"]]
+    assert ck["config"]["delta_keys"], "the synthetic data has the default delta keys"
+    for k in ck["config"]["delta_keys"]:
+        assert ck["config"]["lowdim"][k + "_delta"] == ck["config"]["lowdim"][k]
+    _, _, path = run(bed, tmp_path / "b", synth_h5, "--epochs", "12", "--warmup", "4", "--delta-keys")
+    ck = _torch.load(path.with_suffix(".pt"), weights_only=False)
+    assert ck["config"]["delta_keys"] == [] and not any(k.endswith("_delta") for k in ck["config"]["lowdim"])
+    with pytest.raises(UserError, match=r"--delta-keys nope: not among the low-dim obs"):
+        run(bed, tmp_path / "c", synth_h5, "--delta-keys", "nope")
+
+
 def test_deterministic_for_a_seed(bed, tmp_path, synth_h5):
     a, _, _ = run(bed, tmp_path / "a", synth_h5, "--epochs", "80", "--seed", "3")
     b, _, _ = run(bed, tmp_path / "b", synth_h5, "--epochs", "80", "--seed", "3")
