@@ -1,7 +1,7 @@
 # gib-reference: two commands on a fresh machine
 #   make reproduce   create .venv, install, run 01 -> 06, print the result table
 #   make test        create .venv, install, run the test suite
-# Targets are files: a rerun skips what is done. reproduce trains JOBS (default 2) policies at once.
+# Targets are files: a rerun skips what is done (and redoes a stage whose script changed). reproduce trains JOBS (default 2) policies at once.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -32,24 +32,24 @@ test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
 
 # ---- the pipeline ---------------------------------------------------------
-data/demos.hdf5: | $(VENV)/.installed
+data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --n-expert 40 --n-lay 30 --seed 0 --obs lowdim --out $@
 
-data/bed.npz: data/demos.hdf5
+data/bed.npz: data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0
 
-data/segments.npz: data/demos.hdf5
+data/segments.npz: data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic
 
-data/mask_%.npz: data/demos.hdf5 data/bed.npz data/segments.npz
+data/mask_%.npz: data/demos.hdf5 data/bed.npz data/segments.npz 04_score.py gib/baselines.py
 	$(PY) 04_score.py --method $* --rho $(RHO) --data data/demos.hdf5 --bed data/bed.npz \
 	    --segments data/segments.npz --out $@
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
-runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5
+runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5 05_train_policy.py gib/diffusion.py
 	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask data/mask_$(1).npz --seed $(2) --threads $(THREADS) --out $$@
-results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt
+results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt 06_eval.py
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(eval $(call POLICY_RULES,$(m),$(s)))))
@@ -65,11 +65,11 @@ reproduce: $(VENV)/.installed
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_RULES
-data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz
+data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz 04_score.py
 	$(PY) 04_score.py --method gib --rho $(1) --figures "" --detect-out data/detect_gib_rho$(1).json --out $$@
-runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz
+runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz 05_train_policy.py gib/diffusion.py
 	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
-results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt
+results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt 06_eval.py
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
