@@ -76,7 +76,7 @@ def build_parser():
     g.add_argument("--obs", choices=["auto", "lowdim"], default="auto",
                    help="auto: low-dim keys plus every camera in the file; lowdim: ignore cameras")
     g.add_argument("--delta-keys", nargs="*", default=None, metavar="KEY",
-                   help="low-dim keys whose step-to-step change s_t - s_{t-1} phi also sees; default: "
+                   help="low-dim keys whose step-to-step change s_t - s_{t-1} phi also sees; None (the default): "
                         f"those of {' '.join(DELTA_KEYS)} in the file; the flag with no keys: the paper's "
                         "states only")
     return p
