@@ -45,11 +45,11 @@ def with_deltas(obs: dict, keys, ends=None) -> dict:
     rows (gib.io.episode_ends), or None for a single demo.
     """
     out = dict(obs)
+    starts = [0] if ends is None else np.concatenate([[0], np.asarray(ends)[:-1]]).astype(int)
     for k in keys:
         x = np.asarray(obs[k], np.float32)
         dx = np.zeros_like(x)
         dx[1:] = x[1:] - x[:-1]
-        starts = [0] if ends is None else np.concatenate([[0], np.asarray(ends)[:-1]]).astype(int)
         dx[starts] = 0.0  # no change across demo boundaries
         out[k + DELTA_SUFFIX] = dx
     return out
