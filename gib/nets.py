@@ -184,21 +184,23 @@ class BedEncoder:
         self.encoder = encoder.eval()
         self.normaliser = normaliser
         self.delta_keys = list(encoder.config.get("delta_keys", []))
+        # the observation keys a caller gives (the "_delta" inputs are derived from them)
         self.keys = [k for k in encoder.lowdim_keys if not k.endswith(DELTA_SUFFIX)] + encoder.image_keys
-        for k in self.delta_keys:
-            if k not in self.keys:
-                self.keys.append(k)
 
     @property
     def d(self):
         return self.encoder.config["d"]
 
+    @staticmethod
+    def _require(obs, keys):
+        missing = [k for k in keys if k not in obs]
+        if missing:
+            raise UserError(f"observations lack {missing}, which the BED encoder was trained on")
+
     def to_tensors(self, obs: dict, idx=None) -> dict:
         """HDF5-style obs dict, with the "<key>_delta" entries of `with_deltas` -> encoder
         input tensors (rows idx, or all)."""
-        missing = [k for k in self.keys + [k + DELTA_SUFFIX for k in self.delta_keys] if k not in obs]
-        if missing:
-            raise UserError(f"observations lack {missing}, which the BED encoder was trained on")
+        self._require(obs, self.keys + [k + DELTA_SUFFIX for k in self.delta_keys])
         out = {}
         for k in self.encoder.lowdim_keys:
             x = obs[k] if idx is None else obs[k][idx]
@@ -214,9 +216,7 @@ class BedEncoder:
 
         obs is one demo in time order (or several, with their episode ends): the step-to-step
         changes phi sees are computed here from consecutive rows."""
-        missing = [k for k in self.keys if k not in obs]
-        if missing:
-            raise UserError(f"observations lack {missing}, which the BED encoder was trained on")
+        self._require(obs, self.keys)
         obs = with_deltas(obs, self.delta_keys, ends)
         T = len(obs[self.keys[0]])
         zs = []
