@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -34,7 +35,11 @@ from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_o
 from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_writable, load_demos, load_npz, run_cli,
                     save_torch, seed_everything)
 
+DEFAULT_STEPS = 3000
 MASK_KEYS = ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho")
+
+
+DEFAULTS = PolicyConfig(obs_dim=0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,16 +48,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
     p.add_argument("--mask", default="data/mask_gib.npz", help="mask from 04_score.py (its step_weight = beta per step)")
     p.add_argument("--seed", type=int, default=0, help="training seed (init, batches, noise)")
-    p.add_argument("--steps", type=int, default=3000, help="number of gradient steps")
-    p.add_argument("--batch-size", type=int, default=128)
-    p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (cosine decay, 100 warm-up steps)")
-    p.add_argument("--down-dims", type=int, nargs="+", default=[32, 64, 128], help="U-Net channel widths")
+    p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
+                   help="number of gradient steps (the default is the smallest budget on the plateau of "
+                        "figures/learning_curve.png)")
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--lr", type=float, default=1e-3, help="AdamW learning rate (constant after a linear warm-up)")
+    p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps")
+    p.add_argument("--denoiser", choices=["mlp", "unet"], default=DEFAULTS.denoiser,
+                   help="eps_theta: residual MLP over the flattened action chunk, or the 1-D conv U-Net")
+    p.add_argument("--width", type=int, default=DEFAULTS.width, help="mlp: hidden width")
+    p.add_argument("--depth", type=int, default=DEFAULTS.depth, help="mlp: number of residual blocks")
+    p.add_argument("--down-dims", type=int, nargs="+", default=list(DEFAULTS.down_dims), help="unet: channel widths")
+    p.add_argument("--snapshots", type=int, nargs="*", default=[],
+                   help="also write the EMA policy after these step counts, as <out stem>_step<N>.pt (a learning "
+                        "curve from one run: with a constant learning rate, the snapshot at N is exactly the "
+                        "policy that --steps N trains)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
     p.add_argument("--threads", type=int, default=2,
                    help="torch CPU threads (results are deterministic for a given --seed and --threads); "
                         "when two trainings share 2 cores (make -j2) use 1: 2 threads x 2 jobs is slower")
     p.add_argument("--out", default="runs/policy_gib_s0.pt", help="checkpoint to write")
     return p
+
+
+def check_args(args):
+    """Every flag's range, checked before any work (one-line errors)."""
+    for name, lo in (("steps", 1), ("batch_size", 1), ("width", 1), ("depth", 1), ("threads", 1), ("warmup", 0)):
+        if getattr(args, name) < lo:
+            raise UserError(f"--{name.replace('_', '-')} {getattr(args, name)} must be at least {lo}")
+    if not (args.lr > 0 and math.isfinite(args.lr)):
+        raise UserError(f"--lr {args.lr} must be a positive number")
+    if not args.down_dims or min(args.down_dims) < 1:
+        raise UserError(f"--down-dims {args.down_dims} must be positive channel widths")
+    bad = [n for n in args.snapshots if not 1 <= n <= args.steps]
+    if bad:
+        raise UserError(f"--snapshots {bad} must lie in 1..--steps ({args.steps})")
+
+
+def snapshot_path(out, n) -> Path:
+    out = Path(out)
+    return out.with_name(f"{out.stem}_step{n}{out.suffix}")
 
 
 # ----------------------------------------------------------------------------
@@ -109,17 +144,18 @@ def load_training_data(args):
 
 
 def main(args):
+    check_args(args)
     check_writable(args.out)
-    if args.steps < 1:
-        raise UserError(f"--steps {args.steps} must be at least 1")
+    for n in args.snapshots:
+        check_writable(snapshot_path(args.out, n))
     seed_everything(args.seed)
     torch.set_num_threads(max(1, args.threads))
     device = resolve_device(args.device)
     data = load_training_data(args)
     O, A, sw = data["O"], data["A"], data["step_weight"]
 
-    cfg = PolicyConfig(obs_dim=O.shape[1], action_dim=A.shape[1], down_dims=tuple(args.down_dims),
-                       obs_keys=list(LOWDIM_KEYS))
+    cfg = PolicyConfig(obs_dim=O.shape[1], action_dim=A.shape[1], denoiser=args.denoiser, width=args.width,
+                       depth=args.depth, down_dims=tuple(args.down_dims), obs_keys=list(LOWDIM_KEYS))
     state_rows, obs_rows, act_rows = window_indices(data["ends"], cfg.obs_horizon, cfg.pred_horizon)
 
     # Eq. (2): beta_ij of the subtask each sample's state lies in. Samples with beta = 0 are never drawn.
@@ -143,13 +179,13 @@ def main(args):
     M = len(obs_rows)
     gen = torch.Generator(device=device).manual_seed(args.seed)
     opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6)
-    warm = min(100, args.steps // 10 + 1)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda n: min(1.0, (n + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))
+    # Deviation: Diffusion Policy decays the learning rate by a cosine to the end of training. Here it
+    # stays constant after the warm-up, so training does not depend on its own length: the snapshot
+    # at step N of a long run is bit for bit the policy of a run with --steps N, and one run per seed
+    # gives the whole learning curve. The EMA of the weights does the averaging a decay would.
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda n: min(1.0, (n + 1) / (args.warmup + 1)))
 
-    curve, t0, running = [], time.time(), None
-    bar = tqdm(range(args.steps), desc=f"train {data['mask']['method']}", dynamic_ncols=True, mininterval=1.0)
-    for n in bar:
+    def train_step():
         b = torch.randint(0, M, (min(args.batch_size, M),), device=device, generator=gen)
         obs, act, w = Ot[obs_rows_t[b]], At[act_rows_t[b]], elem_w_t[b]
         # Eq. (2): L = (1/B) sum_b beta_b * l_b, l_b the denoising loss of sample b (per action of its chunk)
@@ -160,22 +196,36 @@ def main(args):
         opt.step()
         sched.step()
         ema.update(policy)
-        running = loss.item() if running is None else 0.98 * running + 0.02 * loss.item()
-        if n % 25 == 0 or n == args.steps - 1:
-            bar.set_postfix(loss=f"{running:.4f}")
-            curve.append([n, running])
-    train_time = time.time() - t0
+        return loss.item()
 
     mask = data["mask"]
-    meta = dict(mask_method=str(mask["method"]), rho=int(mask["rho"]), seed=int(args.seed), steps=int(args.steps),
+    meta = dict(mask_method=str(mask["method"]), rho=int(mask["rho"]), seed=int(args.seed),
                 batch_size=int(args.batch_size), lr=float(args.lr), data=str(args.data), mask=str(args.mask),
                 env_args=data["env_args"], subtask_names=list(data["subtask_names"]),
                 collection_seeds=data["collection_seeds"], step_limit=data["step_limit"],
-                n_samples_kept=int(M), n_samples_total=int(len(sw)), n_demos=int(data["n_demos"]),
-                train_time_s=float(train_time), final_loss=float(running), loss_curve=curve, device=str(device))
-    save_torch(args.out, make_checkpoint(policy, ema, **meta))
+                n_samples_kept=int(M), n_samples_total=int(len(sw)), n_demos=int(data["n_demos"]), device=str(device))
+
+    curve, t0, running = [], time.time(), None
+    bar = tqdm(range(1, args.steps + 1), desc=f"train {mask['method']}", dynamic_ncols=True, mininterval=1.0)
+    for n in bar:
+        loss = train_step()
+        if not math.isfinite(loss):
+            raise UserError(f"the training loss became {loss} at step {n}: check {args.data} for NaN/Inf, or lower --lr"
+                            f" ({args.out} left as it was)")
+        running = loss if running is None else 0.98 * running + 0.02 * loss
+        if n % 25 == 0 or n == args.steps:
+            bar.set_postfix(loss=f"{running:.4f}")
+            curve.append([n, running])
+        if n in args.snapshots and n != args.steps:
+            save_torch(snapshot_path(args.out, n), make_checkpoint(
+                policy, ema, **meta, steps=n, train_time_s=float(time.time() - t0), final_loss=float(running),
+                loss_curve=list(curve)))
+    train_time = time.time() - t0
+    save_torch(args.out, make_checkpoint(policy, ema, **meta, steps=int(args.steps), train_time_s=float(train_time),
+                                         final_loss=float(running), loss_curve=curve))
     print(f"wrote {args.out}: {M}/{len(sw)} samples kept (mask {meta['mask_method']}, rho {meta['rho']}), "
-          f"{args.steps} steps in {train_time:.0f} s, final loss {running:.4f}")
+          f"{args.steps} steps in {train_time:.0f} s, final loss {running:.4f}"
+          + (f"; snapshots at {sorted(args.snapshots)}" if args.snapshots else ""))
 
 
 if __name__ == "__main__":

@@ -43,6 +43,7 @@ from gib.diffusion import flat_obs
 from gib.io import UserError, atomic_path, check_writable, require_file, run_cli, save_figure, save_json
 
 EVAL_SEED_BASE = 10_000
+SUBTASK_NAMES = ("pick", "place", "close")  # the env's, when a checkpoint or result lacks them
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
 METHOD_LABEL = {"all": "All data", "oracle": "Oracle masked", "oracle_subtask": "Oracle (subtask) masked",
                 "bed": "BED masked", "deminf": "DemInf masked", "lof": "LOF masked", "gib": "GiB masked"}
@@ -52,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Evaluate a policy in the drawer task, or summarise evaluations.",
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--policy", help="checkpoint from 05_train_policy.py")
-    p.add_argument("--episodes", type=int, default=50, help="number of evaluation episodes")
+    p.add_argument("--episodes", type=int, default=100, help="number of evaluation episodes")
     p.add_argument("--out", help="evaluate: results JSON (default results/eval_<method>_s<seed>.json); "
                                  "--rho-sweep: the figure (default figures/rho_sweep.png)")
     p.add_argument("--max-steps", type=int, default=None,
@@ -64,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--summarize", metavar="DIR", help="summarise DIR/eval_*_s*.json into DIR/table.md and --figure")
     p.add_argument("--figure", default="figures/success.png", help="--summarize: the bar chart to write")
     p.add_argument("--rho-sweep", metavar="DIR", help="plot full-task success against rho from DIR/eval_gib_rho*_s*.json")
+    p.add_argument("--learning-curve", metavar="DIR",
+                   help="plot full-task success against training steps from DIR/eval_*.json (--out: the figure, "
+                        "default figures/learning_curve.png)")
     return p
 
 
@@ -85,13 +89,35 @@ class OrderedProgress:
         return [j < self.reached for j in range(len(self.names))]
 
 
+EVAL_BLOCK = 50          # episodes simulated together; the network always sees a batch of this many rows
+NOISE_SEED_BASE = 7_000_000  # episode with env seed s draws its sampler noise from seed NOISE_SEED_BASE + s
+
+
 def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frames=None, desc="eval"):
-    """Run len(seeds) episodes at once. Returns per-episode ordered subtask success (E, k),
-    full-task success (E,), episode lengths (E,)."""
+    """Run the episodes with env seeds `seeds`, EVAL_BLOCK at a time. Returns per-episode ordered subtask
+    success (E, k), full-task success (E,), episode lengths (E,) and final observations (E, obs_dim).
+
+    Paired and reproducible: episode i starts from the state of env seed seeds[i] and draws its
+    sampler noise from its own generator (seed NOISE_SEED_BASE + seeds[i]), and the network is always
+    called on a full block of EVAL_BLOCK rows (finished or missing episodes are padding), so each row's
+    floating-point result, and hence each episode's outcome, does not depend on how many episodes
+    run or which of them are still going. Every policy meets the same starts and the same noise.
+    """
+    outs = []
+    blocks = [seeds[i:i + EVAL_BLOCK] for i in range(0, len(seeds), EVAL_BLOCK)]
+    bar = tqdm(total=len(seeds), desc=desc, unit="ep", dynamic_ncols=True, mininterval=1.0)
+    for b, block in enumerate(blocks):
+        outs.append(_rollout_block(policy, meta, block, max_steps, device, ddim_steps,
+                                   video_frames if b == 0 else None, bar))
+    bar.close()
+    return tuple(np.concatenate(x) for x in zip(*outs))
+
+
+def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_frames, bar):
     from gib.env import DrawerEnv
 
     cfg = policy.cfg
-    names = list(meta.get("subtask_names", DrawerEnv.SUBTASK_NAMES))
+    names = list(meta.get("subtask_names", SUBTASK_NAMES))
     envs = [DrawerEnv.from_env_args(meta["env_args"], seed=int(s), obs="lowdim") for s in seeds]
     first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds)]
     dim = flat_obs(first[0], cfg.obs_keys).shape[0]
@@ -99,24 +125,25 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
         raise UserError(f"the policy expects {cfg.obs_dim} observation dims but the environment gives {dim}: "
                         "retrain with 05_train_policy.py on data collected by this environment")
     E, To, Ta = len(envs), cfg.obs_horizon, cfg.action_horizon
-    hist = np.stack([np.stack([flat_obs(o, cfg.obs_keys)] * To) for o in first])  # (E, To, D), first obs repeated
+    hist = np.zeros((EVAL_BLOCK, To, dim), np.float32)  # rows >= E are padding
+    hist[:E] = np.stack([np.stack([flat_obs(o, cfg.obs_keys)] * To) for o in first])  # first obs repeated
+    gens = [torch.Generator().manual_seed(NOISE_SEED_BASE + int(s)) for s in seeds]
     progress = [OrderedProgress(names) for _ in envs]
     success, steps, active = np.zeros(E, bool), np.zeros(E, int), np.ones(E, bool)
-    gen = torch.Generator(device=device).manual_seed(int(meta.get("seed", 0)))
     if video_frames is not None:
         video_frames.append((envs[0].render("agentview", 160), progress[0].done(), 0))
-    bar = tqdm(total=max_steps, desc=desc, dynamic_ncols=True, mininterval=1.0)
     t = 0
     while active.any() and t < max_steps:
-        idx = np.flatnonzero(active)
-        obs = torch.from_numpy(hist[idx]).to(device)
-        # one network call per chunk for all running episodes; execute actions To-1 .. To-1+Ta-1
-        chunk = policy.sample(obs, generator=gen, num_steps=ddim_steps)[:, To - 1:To - 1 + Ta].cpu().numpy()
+        # every episode draws the noise of its next chunk from its own generator, running or not
+        noise = torch.zeros((EVAL_BLOCK, cfg.pred_horizon, cfg.action_dim))
+        for i, g in enumerate(gens):
+            noise[i] = torch.randn((cfg.pred_horizon, cfg.action_dim), generator=g)
+        obs = torch.from_numpy(hist).to(device)
+        # one network call per chunk for the whole block; execute actions To-1 .. To-1+Ta-1
+        chunk = policy.sample(obs, num_steps=ddim_steps, noise=noise)[:, To - 1:To - 1 + Ta].cpu().numpy()
         for h in range(Ta):
-            for b, i in enumerate(idx):
-                if not active[i]:
-                    continue
-                o, _, done, info = envs[i].step(chunk[b, h])
+            for i in np.flatnonzero(active):
+                o, _, done, info = envs[i].step(chunk[i, h])
                 progress[i].update(info["subtask_signals"])
                 hist[i] = np.roll(hist[i], -1, axis=0)
                 hist[i, -1] = flat_obs(o, cfg.obs_keys)
@@ -125,17 +152,17 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
                     success[i] = True
                 if info["success"] or done or steps[i] >= max_steps:
                     active[i] = False
+                    bar.update(1)
                 if video_frames is not None and i == 0:
                     video_frames.append((envs[0].render("agentview", 160), progress[0].done(), steps[0]))
             t += 1
-            bar.update(1)
             if not active.any() or t >= max_steps:
                 break
         bar.set_postfix(running=int(active.sum()), success=int(success.sum()))
-    bar.close()
+    bar.update(int(active.sum()))
     for env in envs:
         env.close()
-    return np.array([p.done() for p in progress], bool), success, steps
+    return np.array([p.done() for p in progress], bool), success, steps, hist[:E, -1].copy()
 
 
 def write_gif(frames, path, names):
@@ -173,6 +200,12 @@ def evaluate(args):
     require_file(args.policy, "05_train_policy.py")
     if args.episodes < 1:
         raise UserError(f"--episodes {args.episodes} must be at least 1")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise UserError(f"--max-steps {args.max_steps} must be at least 1 (or left out for the checkpoint's limit)")
+    if args.ddim_steps is not None and not 1 <= args.ddim_steps <= 100:
+        raise UserError(f"--ddim-steps {args.ddim_steps} must lie in 1..100 (the DDPM noising steps)")
+    if args.threads < 1:
+        raise UserError(f"--threads {args.threads} must be at least 1")
     torch.set_num_threads(max(1, args.threads))
     device = resolve_device(args.device)
     try:
@@ -187,21 +220,23 @@ def evaluate(args):
     check_writable(out)
     if args.video:
         check_writable(args.video)
-    max_steps = args.max_steps or int(meta.get("step_limit", 400))
+    max_steps = args.max_steps if args.max_steps is not None else int(meta.get("step_limit", 400))
     # evaluation seeds: disjoint from the seeds of the collected demonstrations
     seeds = eval_seeds(args.episodes, collection_seeds(meta))
-    torch.manual_seed(int(meta["seed"]))
     frames = [] if args.video else None
     t0 = time.time()
-    sub, full, steps = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
+    sub, full, steps, _ = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
                                desc=f"eval {meta['mask_method']} s{meta['seed']}")
     wall = time.time() - t0
-    names = list(meta.get("subtask_names", ["pick", "place", "close"]))
+    names = list(meta.get("subtask_names", list(SUBTASK_NAMES)))
     res = dict(subtask_success=[float(x) for x in sub.mean(0)], full_task_success=float(full.mean()),
+               episode_full_task=[int(x) for x in full], episode_subtasks=[[int(x) for x in row] for row in sub],
                episodes=int(args.episodes), seed=int(meta["seed"]), mask_method=str(meta["mask_method"]),
                rho=int(meta.get("rho", -1)), subtask_names=names, max_steps=int(max_steps),
-               eval_seeds=[int(seeds[0]), int(seeds[-1])], mean_episode_steps=float(steps.mean()),
-               wall_s=float(wall), policy=str(args.policy), ddim_steps=int(args.ddim_steps or policy.cfg.num_infer_steps))
+               eval_seeds=[int(seeds[0]), int(seeds[-1])], episode_env_seeds=[int(x) for x in seeds],
+               mean_episode_steps=float(steps.mean()),
+               wall_s=float(wall), policy=str(args.policy), ddim_steps=int(args.ddim_steps or policy.cfg.num_infer_steps),
+               train_steps=int(meta.get("steps", -1)), denoiser=str(policy.cfg.denoiser))
     save_json(out, res)
     print(f"wrote {out}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, res["subtask_success"]))
           + f", full task {res['full_task_success']:.2f} over {args.episodes} episodes ({wall:.0f} s)")
@@ -219,11 +254,11 @@ def load_results(files):
     rows = []
     for f in files:
         try:
-            r = json.loads(Path(f).read_text())
             keys = ("subtask_success", "full_task_success", "episodes", "seed", "mask_method")
-            if not all(k in r for k in keys):
+            r = json.loads(Path(f).read_text())
+            if not isinstance(r, dict) or not all(k in r for k in keys):
                 raise KeyError
-        except (json.JSONDecodeError, KeyError, UnicodeDecodeError):
+        except (json.JSONDecodeError, KeyError, UnicodeDecodeError, OSError):
             raise UserError(f"{f} is not an evaluation of 06_eval.py (needs {list(keys)}): rerun 06_eval.py --policy ...") from None
         r["_file"] = str(f)
         rows.append(r)
@@ -235,7 +270,8 @@ def method_sort_key(m):
 
 
 def aggregate(rows):
-    """{method: dict(values (S, k+1), seeds, episodes)} with columns subtasks..., full task."""
+    """{method: dict(values (S, k+1), seeds, episodes, full (S, E) per-episode outcomes or None)}
+    with value columns subtasks..., full task."""
     by = {}
     for r in rows:
         by.setdefault(r["mask_method"], []).append(r)
@@ -243,8 +279,30 @@ def aggregate(rows):
     for m in sorted(by, key=method_sort_key):
         rs = sorted(by[m], key=lambda r: r["seed"])
         vals = np.array([list(r["subtask_success"]) + [r["full_task_success"]] for r in rs], float)
-        out[m] = dict(values=vals, seeds=[r["seed"] for r in rs], episodes=sorted({r["episodes"] for r in rs}))
+        per_ep = [r.get("episode_full_task") for r in rs]
+        full = None
+        if all(p is not None for p in per_ep) and len({len(p) for p in per_ep}) == 1:
+            full = np.array(per_ep, float)
+        out[m] = dict(values=vals, seeds=[r["seed"] for r in rs], episodes=sorted({r["episodes"] for r in rs}),
+                      full=full)
     return out
+
+
+def paired_difference(agg, a, b):
+    """Full-task success of mask a minus mask b with its 95% paired bootstrap interval over the
+    training seeds both have and the episodes (same starts and noise in every evaluation);
+    None when the evaluations lack per-episode outcomes or share no seed."""
+    from gib.stats import paired_bootstrap_diff
+
+    A, B = agg.get(a), agg.get(b)
+    if A is None or B is None or A["full"] is None or B["full"] is None or A["full"].shape[1] != B["full"].shape[1]:
+        return None
+    common = sorted(set(A["seeds"]) & set(B["seeds"]))
+    if not common:
+        return None
+    rows_a = A["full"][[A["seeds"].index(s) for s in common]]
+    rows_b = B["full"][[B["seeds"].index(s) for s in common]]
+    return paired_bootstrap_diff(rows_a, rows_b)
 
 
 def fmt(vals):
@@ -254,13 +312,20 @@ def fmt(vals):
     return f"{vals.mean():.2f} ± {vals.std(ddof=1):.2f}"
 
 
-def table_markdown(agg, names) -> str:
+def fmt_diff(d):
+    return "–" if d is None else f"{d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}]"
+
+
+def table_markdown(agg, names, ref="gib") -> str:
     cols = [n.capitalize() for n in names] + ["Full task"]
-    lines = ["| Method | " + " | ".join(cols) + " | Seeds | Episodes/seed |",
-             "|---|" + "---|" * len(cols) + "---|---|"]
+    ref_label = METHOD_LABEL.get(ref, ref).replace(" masked", "")
+    lines = ["| Method | " + " | ".join(cols) + f" | Full task per seed | {ref_label} − method (95% CI) | Seeds | Episodes/seed |",
+             "|---|" + "---|" * len(cols) + "---|---|---|---|"]
     for m, a in agg.items():
         cells = [fmt(a["values"][:, c]) for c in range(a["values"].shape[1])]
-        lines.append(f"| {METHOD_LABEL.get(m, m)} | " + " | ".join(cells)
+        per_seed = " / ".join(f"{v:.2f}" for v in a["values"][:, -1])
+        diff = "(reference)" if m == ref else fmt_diff(paired_difference(agg, ref, m))
+        lines.append(f"| {METHOD_LABEL.get(m, m)} | " + " | ".join(cells) + f" | {per_seed} | {diff}"
                      + f" | {len(a['seeds'])} ({', '.join(str(s) for s in a['seeds'])}) | "
                      + ", ".join(str(e) for e in a["episodes"]) + " |")
     return "\n".join(lines) + "\n"
@@ -277,11 +342,14 @@ def summarize(args):
     check_writable(table_path)
     check_writable(args.figure)
     rows = load_results(files)
-    names = rows[0].get("subtask_names", ["pick", "place", "close"])
+    names = rows[0].get("subtask_names", list(SUBTASK_NAMES))
     agg = aggregate(rows)
     eps = sorted({r["episodes"] for r in rows})
     text = ("Success rate of the Diffusion Policy trained on each mask (subtasks counted in order; "
-            f"mean ± std over seeds, {'/'.join(map(str, eps))} episodes per seed).\n\n" + table_markdown(agg, names))
+            f"mean ± std over training seeds, {'/'.join(map(str, eps))} episodes per seed). The last columns: "
+            "full-task success of GiB minus each method, paired by episode (same initial states and sampler "
+            "noise), with a 95% bootstrap interval resampling training seeds and episodes; an interval that "
+            "holds 0 ranks neither method above the other.\n\n" + table_markdown(agg, names))
     with atomic_path(table_path) as tmp:
         tmp.write_text(text)
     plot_success(agg, names, args.figure, eps)
@@ -289,15 +357,15 @@ def summarize(args):
     print(f"wrote {table_path} and {args.figure}")
 
 
-def plot_success(agg, names, path, eps):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_success(agg, names, path, eps, ref="gib"):
+    plt = pyplot()
 
     cols = [n.capitalize() for n in names] + ["Full task"]
     methods = list(agg)
-    fig, ax = plt.subplots(figsize=(1.6 + 1.5 * len(methods), 4.2))
+    others = [m for m in methods if m != ref and paired_difference(agg, ref, m) is not None]
+    fig, axes = plt.subplots(1, 2 if others else 1, figsize=(1.6 + 1.5 * len(methods) + (4 if others else 0), 4.4),
+                             gridspec_kw=dict(width_ratios=[1.6 + 1.5 * len(methods), 4]) if others else None)
+    ax = axes[0] if others else axes
     width = 0.8 / len(cols)
     colors = plt.cm.Blues(np.linspace(0.35, 0.75, len(cols) - 1)).tolist() + ["#d62728"]
     for c, (col, color) in enumerate(zip(cols, colors)):
@@ -313,11 +381,108 @@ def plot_success(agg, names, path, eps):
                         for m in methods], fontsize=8)
     ax.set_ylim(0, 1.2)
     ax.set_yticks(np.linspace(0, 1, 6))
-    ax.set_ylabel("success rate")
+    ax.set_ylabel("success rate (bars: mean ± std over seeds; dots: seeds)")
     ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)")
     ax.legend(ncol=len(cols), fontsize=8, loc="upper left")
     ax.grid(axis="y", alpha=0.3)
+    if others:
+        ax2 = axes[1]
+        for y, m in enumerate(others):
+            d, lo, hi = paired_difference(agg, ref, m)
+            color = "#2ca02c" if lo > 0 else ("#d62728" if hi < 0 else "0.4")
+            ax2.errorbar([d], [y], xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=4)
+        ax2.axvline(0, color="k", lw=0.8)
+        ax2.set_yticks(range(len(others)))
+        ax2.set_yticklabels([METHOD_LABEL.get(m, m) for m in others], fontsize=8)
+        ax2.invert_yaxis()
+        ax2.set_xlabel(f"{METHOD_LABEL.get(ref, ref)} − method, full task\n(paired, 95% bootstrap CI)")
+        ax2.set_title("difference (green: GiB higher, red: lower, grey: no call)", fontsize=9)
+        ax2.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
     save_figure(fig, path)
+
+
+# ----------------------------------------------------------------------------
+# learning curve: full-task success against the training budget
+# ----------------------------------------------------------------------------
+def learning_curve(args):
+    """Plot DIR/eval_*.json (each with train_steps, denoiser) as full-task success against training
+    steps, one line per (denoiser, mask), mean and 95% bootstrap interval over seeds and episodes; and
+    name the smallest budget on the plateau: the smallest whose interval holds the best point's mean,
+    for every line of the default denoiser."""
+    from gib.stats import bootstrap_mean
+
+    d = Path(args.learning_curve)
+    files = sorted(d.glob("eval_*.json")) if d.is_dir() else []
+    if not files:
+        raise UserError(f"no {d}/eval_*.json found: run make learning-curve (or 05 --snapshots, then 06) first")
+    out = args.out or "figures/learning_curve.png"
+    check_writable(out)
+    rows = load_results(files)
+    by = {}
+    for r in rows:
+        if r.get("train_steps", -1) < 1 or r.get("episode_full_task") is None:
+            raise UserError(f"{r['_file']} has no train_steps or episode_full_task: re-evaluate it with this 06_eval.py")
+        by.setdefault((r["denoiser"], r["mask_method"]), {}).setdefault(r["train_steps"], []).append(r)
+    curves = {}
+    for key, per_budget in sorted(by.items()):
+        pts = []
+        for n in sorted(per_budget):
+            rs = sorted(per_budget[n], key=lambda r: r["seed"])
+            if len({len(r["episode_full_task"]) for r in rs}) != 1:
+                raise UserError(f"the evaluations of {key} at {n} steps differ in episode count: rerun them alike")
+            full = np.array([r["episode_full_task"] for r in rs], float)
+            mean, lo, hi = bootstrap_mean(full)
+            pts.append(dict(steps=n, mean=mean, lo=lo, hi=hi, per_seed=full.mean(1).tolist(), seeds=[r["seed"] for r in rs],
+                            episodes=full.shape[1]))
+        curves[key] = pts
+    default = "mlp" if any(k[0] == "mlp" for k in curves) else sorted(curves)[0][0]
+    plateau = {}
+    for (den, m), pts in curves.items():
+        best = max(pts, key=lambda p: p["mean"])
+        plateau[(den, m)] = min(p["steps"] for p in pts if p["lo"] <= best["mean"] <= p["hi"])
+    chosen = max(v for (den, _), v in plateau.items() if den == default)
+
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    colors = {"oracle": "#1f77b4", "all": "#ff7f0e"}
+    for (den, m), pts in curves.items():
+        x = np.array([p["steps"] for p in pts])
+        y = np.array([p["mean"] for p in pts])
+        err = np.array([[p["mean"] - p["lo"] for p in pts], [p["hi"] - p["mean"] for p in pts]])
+        ls = "-" if den == default else "--"
+        ax.errorbar(x, y, yerr=err, ls=ls, marker="o", capsize=3, color=colors.get(m),
+                    label=f"{METHOD_LABEL.get(m, m)}, {den} denoiser")
+        for p in pts:
+            ax.plot(np.full(len(p["per_seed"]), p["steps"]), p["per_seed"], ".", color=colors.get(m, "k"), ms=3, alpha=0.6)
+    ax.axvline(chosen, color="gray", ls=":", lw=1.2)
+    ax.text(chosen, 0.02, f" default budget\n {chosen} steps", fontsize=8, color="gray")
+    ax.set_xscale("log")
+    ax.set_xlabel("training budget (gradient steps)")
+    ax.set_ylabel("full-task success")
+    eps = sorted({p["episodes"] for pts in curves.values() for p in pts})
+    ax.set_title(f"Learning curve (mean and 95% CI over seeds and {'/'.join(map(str, eps))} episodes; dots: seeds)",
+                 fontsize=9)
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    save_figure(fig, out)
+    for (den, m), pts in curves.items():
+        print(f"{den:5s} {m:8s} " + "  ".join(f"{p['steps']}: {p['mean']:.2f} [{p['lo']:.2f}, {p['hi']:.2f}]"
+                                             for p in pts) + f"  -> plateau from {plateau[(den, m)]}")
+    print(f"smallest budget on the plateau of every {default} curve: {chosen} steps")
+    print(f"wrote {out}")
+    return dict(curves={f"{k[0]}/{k[1]}": v for k, v in curves.items()}, chosen=chosen)
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 RHO_FILE = re.compile(r"eval_gib_rho(\d+)_s(\d+)\.json$")
@@ -336,14 +501,11 @@ def rho_sweep(args):
         rho = int(RHO_FILE.search(f.name).group(1))
         by.setdefault(rho, []).append(r)
     rhos = sorted(by)
-    names = rows[0].get("subtask_names", ["pick", "place", "close"])
+    names = rows[0].get("subtask_names", list(SUBTASK_NAMES))
     full = [np.array([r["full_task_success"] for r in by[x]]) for x in rhos]
     sub = [np.array([r["subtask_success"] for r in by[x]]) for x in rhos]
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for j, n in enumerate(names):
@@ -369,9 +531,11 @@ def rho_sweep(args):
 
 
 def main(args):
-    modes = [bool(args.policy), bool(args.summarize), bool(args.rho_sweep)]
+    modes = [bool(args.policy), bool(args.summarize), bool(args.rho_sweep), bool(args.learning_curve)]
     if sum(modes) != 1:
-        raise UserError("give exactly one of --policy (evaluate), --summarize DIR or --rho-sweep DIR")
+        raise UserError("give exactly one of --policy (evaluate), --summarize DIR, --rho-sweep DIR or --learning-curve DIR")
+    if args.learning_curve:
+        return learning_curve(args)
     if args.summarize:
         return summarize(args)
     if args.rho_sweep:

@@ -9,17 +9,17 @@ PY     := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 export MPLBACKEND ?= Agg
 
-SEEDS    ?= 0
-METHODS  ?= all oracle bed lof deminf gib
+SEEDS    ?= 0 1 2 3 4
+METHODS  ?= all oracle oracle_subtask bed deminf lof gib
 RHO      ?= 40
-EPISODES ?= 50
+EPISODES ?= 100
 RHOS     ?= 0 10 20 30 40 50 60
 # Two policies train at once with one torch thread each: on 2 cores that is faster than one
 # at a time with two threads (measured 130 ms/step each, against 240 when oversubscribed).
 JOBS     ?= 2
 THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
 
-.PHONY: reproduce test venv rho-sweep clean
+.PHONY: reproduce test venv rho-sweep learning-curve clean
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -30,6 +30,9 @@ $(VENV)/.installed: requirements.txt
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
+
+TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py
+EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 
 # ---- the pipeline ---------------------------------------------------------
 data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
@@ -47,9 +50,9 @@ data/mask_%.npz: data/demos.hdf5 data/bed.npz data/segments.npz 04_score.py gib/
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
-runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5 05_train_policy.py gib/diffusion.py
+runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5 $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask data/mask_$(1).npz --seed $(2) --threads $(THREADS) --out $$@
-results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt 06_eval.py
+results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(eval $(call POLICY_RULES,$(m),$(s)))))
@@ -64,14 +67,18 @@ reproduce: $(VENV)/.installed
 	@cat results/table.md
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
-define RHO_RULES
+define RHO_MASK_RULE
 data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz 04_score.py
-	$(PY) 04_score.py --method gib --rho $(1) --figures "" --detect-out data/detect_gib_rho$(1).json --out $$@
-runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz 05_train_policy.py gib/diffusion.py
+	$(PY) 04_score.py --method gib --rho $(1) --data data/demos.hdf5 --bed data/bed.npz --segments data/segments.npz \
+	    --figures "" --detect-out data/detect_gib_rho$(1).json --out $$@
+endef
+define RHO_RULES
+runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
-results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt 06_eval.py
+results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
+$(foreach r,$(RHOS),$(eval $(call RHO_MASK_RULE,$(r))))
 $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
 
 RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),results/rho/eval_gib_rho$(r)_s$(s).json))
@@ -79,6 +86,51 @@ RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),results/rho/eval_gib_rho$(
 rho-sweep: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(RHO_EVALS)
 	$(PY) 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
+
+# ---- learning curve: full-task success against the training budget ------------------
+# On collection seed LC_COLLECT (not the default data's 0), so the budget is not chosen on the
+# data the table reports. One run per (denoiser, mask, seed) to the largest budget; with a constant
+# learning rate its snapshot at N steps is exactly the policy of a run with --steps N.
+LC_COLLECT   ?= 1
+LC_MASKS     ?= oracle all
+LC_SEEDS     ?= 0 1 2
+LC_BUDGETS   ?= 500 1000 2000 4000 8000
+LC_DENOISERS ?= mlp
+LC_UNET_BUDGETS ?= 500 1000 2000 4000
+LC := lc
+LC_MAX = $(lastword $(1))
+
+$(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
+	$(PY) 01_collect.py --n-expert 40 --n-lay 30 --seed $(LC_COLLECT) --obs lowdim --out $@ --figures ""
+$(LC)/data/bed.npz: $(LC)/data/demos.hdf5 02_bed.py gib/nets.py
+	$(PY) 02_bed.py --data $< --out $@ --seed 0 --figures ""
+$(LC)/data/segments.npz: $(LC)/data/demos.hdf5 03_segment.py
+	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure ""
+$(LC)/data/mask_%.npz: $(LC)/data/demos.hdf5 $(LC)/data/bed.npz $(LC)/data/segments.npz 04_score.py
+	$(PY) 04_score.py --method $* --rho $(RHO) --data $(LC)/data/demos.hdf5 --bed $(LC)/data/bed.npz \
+	    --segments $(LC)/data/segments.npz --figures "" --out $@
+
+# $(1) denoiser, $(2) mask, $(3) seed, $(4) budgets
+define LC_RULES
+$(LC)/runs/$(1)_$(2)_s$(3).pt: $(LC)/data/mask_$(2).npz $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(LC)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) \
+	    --denoiser $(1) --steps $(call LC_MAX,$(4)) --snapshots $(4) --out $$@
+$(foreach n,$(4),$(eval $(call LC_EVAL_RULE,$(1),$(2),$(3),$(n),$(call LC_MAX,$(4)))))
+endef
+define LC_EVAL_RULE
+$(LC)/results/eval_$(1)_$(2)_n$(4)_s$(3).json: $(LC)/runs/$(1)_$(2)_s$(3).pt $(EVAL_DEPS)
+	$(PY) 06_eval.py --policy $(LC)/runs/$(1)_$(2)_s$(3)$(if $(filter $(4),$(5)),,_step$(4)).pt \
+	    --episodes $(EPISODES) --out $$@
+endef
+LC_EVALS :=
+$(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),\
+  $(eval B := $(if $(filter unet,$(d)),$(LC_UNET_BUDGETS),$(LC_BUDGETS)))\
+  $(eval $(call LC_RULES,$(d),$(m),$(s),$(B)))\
+  $(eval LC_EVALS += $(foreach n,$(B),$(LC)/results/eval_$(d)_$(m)_n$(n)_s$(s).json)))))
+
+learning-curve: $(VENV)/.installed
+	$(MAKE) -j$(JOBS) $(LC_EVALS)
+	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out figures/learning_curve.png | tee $(LC)/learning_curve.txt
 
 clean:
 	rm -rf data runs results

@@ -4,9 +4,12 @@ The policy the paper trains on GiB-filtered data ("Baselines": Diffusion Policy
 with default hyperparameters). Here it is shrunk so it trains in minutes on a
 laptop CPU, but keeps the parts that make it a Diffusion Policy:
 
-  * a 1-D temporal convolutional U-Net over an action chunk, conditioned by FiLM
-    on the observation features (observation horizon To = 2, prediction
-    horizon Tp = 16, the first Ta = 8 actions after the current step are executed);
+  * a denoiser eps_theta over an action chunk, conditioned by FiLM on the
+    observation features (observation horizon To = 2, prediction horizon Tp = 16,
+    the first Ta = 8 actions after the current step are executed). The default
+    is a residual MLP over the flattened chunk (`MLPDenoiser`), which learns this
+    task as well as the paper's 1-D temporal convolutional U-Net
+    (`ConditionalUnet1D`, `--denoiser unet`) at a fraction of its CPU cost;
   * DDPM training with K = 100 noising steps and epsilon prediction;
   * an exponential moving average (EMA) of the weights, used for inference;
   * a few-step DDIM sampler (deterministic, eta = 0) for inference;
@@ -36,17 +39,21 @@ import torch.nn.functional as F
 
 @dataclass
 class PolicyConfig:
+    """Every hyperparameter of the policy, documented once. 05_train_policy.py's flags default to these."""
     obs_dim: int                 # one observation step (concatenated low-dim keys)
     action_dim: int = 7
     obs_horizon: int = 2         # To
     pred_horizon: int = 16       # Tp
     action_horizon: int = 8      # Ta (executed per network call)
-    num_train_steps: int = 100   # K (DDPM noising steps)
+    num_noise_steps: int = 100   # K, the DDPM noising steps (not the gradient steps of 05's --steps)
     num_infer_steps: int = 10    # DDIM steps at inference
-    down_dims: tuple = (64, 128, 256)
-    kernel_size: int = 5
-    step_emb_dim: int = 64
-    n_groups: int = 8
+    denoiser: str = "mlp"        # "mlp" (MLPDenoiser, the default) or "unet" (ConditionalUnet1D)
+    width: int = 512             # mlp: hidden width
+    depth: int = 3               # mlp: residual blocks
+    down_dims: tuple = (32, 64, 128)  # unet: channel widths per level
+    kernel_size: int = 5         # unet
+    n_groups: int = 8            # unet: GroupNorm groups
+    step_emb_dim: int = 64       # sinusoidal embedding of the noising step k
     obs_keys: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -58,6 +65,10 @@ class PolicyConfig:
     def from_dict(cls, d: dict) -> "PolicyConfig":
         d = dict(d)
         d["down_dims"] = tuple(d["down_dims"])
+        if "num_train_steps" in d:  # checkpoints written before the rename
+            d["num_noise_steps"] = d.pop("num_train_steps")
+        if "denoiser" not in d:  # checkpoints written before the MLP denoiser: always the U-Net
+            d["denoiser"] = "unet"
         return cls(**d)
 
 
@@ -225,6 +236,35 @@ class ConditionalUnet1D(nn.Module):
         return self.head(h).transpose(1, 2)
 
 
+class MLPDenoiser(nn.Module):
+    """eps_theta(x_k, k, obs) as a residual MLP over the flattened action chunk (B, Tp*Da).
+
+    The chunk x_k, the step embedding of k and the observation condition are concatenated
+    and mapped through `depth` residual blocks of width `width` (LayerNorm -> Linear -> FiLM ->
+    Mish -> Linear, added back); FiLM modulates by (1 + gamma(c)) h + delta(c), c = (k, obs).
+    The chunk keeps its temporal structure only through the data: a chunk is one vector.
+    """
+
+    def __init__(self, action_dim, pred_horizon, cond_dim, width=512, depth=4, step_emb_dim=64):
+        super().__init__()
+        self.Tp, self.Da = pred_horizon, action_dim
+        self.step_emb = nn.Sequential(SinusoidalEmbedding(step_emb_dim), nn.Linear(step_emb_dim, 4 * step_emb_dim),
+                                      nn.Mish(), nn.Linear(4 * step_emb_dim, step_emb_dim))
+        c = step_emb_dim + cond_dim
+        self.inp = nn.Linear(pred_horizon * action_dim + c, width)
+        self.blocks = nn.ModuleList([nn.ModuleList([nn.LayerNorm(width), nn.Linear(width, width), nn.Linear(width, width),
+                                                    nn.Linear(c, 2 * width)]) for _ in range(depth)])
+        self.out = nn.Sequential(nn.LayerNorm(width), nn.Mish(), nn.Linear(width, pred_horizon * action_dim))
+
+    def forward(self, x, k, cond):
+        c = torch.cat([self.step_emb(k), cond], -1)
+        h = self.inp(torch.cat([x.flatten(1), c], -1))
+        for norm, l1, l2, film in self.blocks:
+            gamma, delta = film(F.mish(c)).chunk(2, dim=-1)
+            h = h + l2(F.mish((1 + gamma) * l1(norm(h)) + delta))
+        return self.out(h).view(-1, self.Tp, self.Da)
+
+
 # ----------------------------------------------------------------------------
 # the policy: network + schedule + normalisers
 # ----------------------------------------------------------------------------
@@ -233,9 +273,15 @@ class DiffusionPolicy(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.obs_norm, self.act_norm = obs_norm, act_norm
-        self.schedule = NoiseSchedule(cfg.num_train_steps)
-        self.net = ConditionalUnet1D(cfg.action_dim, cfg.obs_horizon * cfg.obs_dim, cfg.down_dims, cfg.kernel_size,
-                                     cfg.step_emb_dim, cfg.n_groups)
+        self.schedule = NoiseSchedule(cfg.num_noise_steps)
+        cond_dim = cfg.obs_horizon * cfg.obs_dim
+        if cfg.denoiser == "mlp":
+            self.net = MLPDenoiser(cfg.action_dim, cfg.pred_horizon, cond_dim, cfg.width, cfg.depth, cfg.step_emb_dim)
+        elif cfg.denoiser == "unet":
+            self.net = ConditionalUnet1D(cfg.action_dim, cond_dim, cfg.down_dims, cfg.kernel_size,
+                                         cfg.step_emb_dim, cfg.n_groups)
+        else:
+            raise ValueError(f"unknown denoiser {cfg.denoiser!r}: 'mlp' or 'unet'")
 
     def cond(self, obs):
         """obs (B, To, obs_dim) raw -> flattened normalised condition (B, To*obs_dim)."""
@@ -258,21 +304,31 @@ class DiffusionPolicy(nn.Module):
         return (err * elem_weight).sum(-1) / elem_weight.shape[-1]
 
     @torch.no_grad()
-    def sample(self, obs, generator=None, num_steps=None):
-        """DDIM (eta = 0) from pure noise: returns raw action chunks (B, Tp, Da)."""
+    def sample(self, obs, generator=None, num_steps=None, noise=None):
+        """DDIM (Song et al. 2021, eta = 0) from pure noise: returns raw action chunks (B, Tp, Da).
+
+        noise (B, Tp, Da): the starting x_K; drawn from `generator` when not given. With eta = 0
+        the sampler is deterministic given x_K, so a rollout's randomness is exactly its x_K's.
+        """
         cfg, S = self.cfg, self.schedule
         B = obs.shape[0]
         c = self.cond(obs)
-        x = torch.randn((B, cfg.pred_horizon, cfg.action_dim), device=obs.device, generator=generator)
+        if noise is None:
+            noise = torch.randn((B, cfg.pred_horizon, cfg.action_dim), device=obs.device, generator=generator)
+        x = noise.to(obs.device)
         ab = S.alpha_bar.to(obs.device).float()
         ks = S.ddim_timesteps(num_steps or cfg.num_infer_steps)
         for i, k in enumerate(ks):
             kk = torch.full((B,), k, device=obs.device, dtype=torch.long)
-            eps = self.net(x, kk, c)
+            eps = self.net(x, kk, c)  # eps_theta(x_k, k, obs)
+            # the predicted clean chunk: x0_hat = (x_k - sqrt(1 - ab_k) eps) / sqrt(ab_k), clipped to the data range
             x0 = ((x - (1 - ab[k]).sqrt() * eps) / ab[k].sqrt()).clamp(-1, 1)
             ab_prev = ab[ks[i + 1]] if i + 1 < len(ks) else torch.tensor(1.0, device=obs.device)
-            # re-derive eps from the clipped x0 so the update stays consistent
+            # the noise that x0_hat implies: eps = (x_k - sqrt(ab_k) x0_hat) / sqrt(1 - ab_k)
+            # (re-derived from the clipped x0_hat, so the update stays consistent)
             eps = (x - ab[k].sqrt() * x0) / (1 - ab[k]).sqrt()
+            # x_prev = sqrt(ab_prev) x0_hat + sqrt(1 - ab_prev) eps: x0_hat pushed back to the previous
+            # (less noisy) level along the direction eps; at the last step ab_prev = 1 and x_prev = x0_hat
             x = ab_prev.sqrt() * x0 + (1 - ab_prev).sqrt() * eps
         return self.act_norm.unnormalize(x)
 
@@ -282,7 +338,8 @@ class DiffusionPolicy(nn.Module):
 # ----------------------------------------------------------------------------
 class EMA:
     """Exponential moving average of parameters, with the usual warm-up:
-    decay_n = min(max_decay, 1 - (1 + n / inv_gamma) ** -power)  (power 0.75, as in Diffusion Policy)."""
+    decay_n = min(max_decay, 1 - (1 + n) ** -power)  (power 0.75, as in Diffusion Policy, whose
+    inv_gamma is 1 and so left out here); theta_ema <- decay_n theta_ema + (1 - decay_n) theta."""
 
     def __init__(self, model: nn.Module, max_decay: float = 0.999, power: float = 0.75):
         self.model = copy.deepcopy(model).eval()
@@ -324,6 +381,15 @@ def load_policy(path, device="cpu"):
 
 
 def resolve_device(name: str) -> torch.device:
+    """'auto' (CUDA when present), 'cpu' or 'cuda[:N]'; a one-line error for anything else."""
+    from gib.io import UserError
+
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+    if name == "cpu":
+        return torch.device("cpu")
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise UserError(f"--device {name}: this machine has no CUDA device (use --device cpu or auto)")
+        return torch.device(name)
+    raise UserError(f"--device {name!r}: use auto, cpu or cuda")

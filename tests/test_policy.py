@@ -33,10 +33,11 @@ def write_mask(h5, path, beta_fn, method="test"):
     return sw
 
 
-def train_args(stage, data, mask, out, steps=3, seed=0):
+def train_args(stage, data, mask, out, steps=3, seed=0, extra=()):
     return stage("05_train_policy").build_parser().parse_args(
         ["--data", str(data), "--mask", str(mask), "--out", str(out), "--steps", str(steps), "--seed", str(seed),
-         "--down-dims", "16", "32", "--batch-size", "32", "--device", "cpu"])
+         "--width", "32", "--depth", "1", "--down-dims", "16", "32", "--batch-size", "32", "--device", "cpu",
+         "--warmup", "2", *extra])
 
 
 # ----------------------------------------------------------------------------
@@ -84,6 +85,62 @@ def test_training_is_deterministic_for_a_seed(stage, synth_h5, tmp_path):
     for k in outs[0]:
         torch.testing.assert_close(outs[0][k], outs[1][k])
     assert any(not torch.equal(outs[0][k], outs[2][k]) for k in outs[0])
+
+
+def test_snapshot_is_the_policy_of_a_shorter_run(stage, synth_h5, tmp_path):
+    """With a constant learning rate after warm-up, the snapshot at step N of a long run is bit for bit
+    the checkpoint of a run with --steps N: one run per seed gives the whole learning curve."""
+    mod = stage("05_train_policy")
+    write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "long.pt", steps=12, extra=["--snapshots", "5"]))
+    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "short.pt", steps=5))
+    snap = torch.load(tmp_path / "long_step5.pt", weights_only=True)
+    short = torch.load(tmp_path / "short.pt", weights_only=True)
+    long = torch.load(tmp_path / "long.pt", weights_only=True)
+    assert snap["meta"]["steps"] == 5 and long["meta"]["steps"] == 12
+    for k in short["ema_state_dict"]:
+        assert torch.equal(snap["ema_state_dict"][k], short["ema_state_dict"][k]), k
+    assert any(not torch.equal(long["ema_state_dict"][k], short["ema_state_dict"][k]) for k in short["ema_state_dict"])
+
+
+@pytest.mark.parametrize("denoiser", ["mlp", "unet"])
+def test_both_denoisers_train_and_reload(stage, synth_h5, tmp_path, denoiser):
+    from gib.diffusion import ConditionalUnet1D, MLPDenoiser, load_policy
+
+    mod = stage("05_train_policy")
+    write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt", extra=["--denoiser", denoiser]))
+    pol, meta = load_policy(tmp_path / "p.pt")
+    assert pol.cfg.denoiser == denoiser
+    assert isinstance(pol.net, {"mlp": MLPDenoiser, "unet": ConditionalUnet1D}[denoiser])
+
+
+@pytest.mark.parametrize("flags, msg", [
+    (["--batch-size", "0"], "--batch-size 0 must be at least 1"),
+    (["--lr", "-1"], "--lr -1.0 must be a positive number"),
+    (["--down-dims", "0"], "--down-dims .0. must be positive"),
+    (["--width", "0"], "--width 0 must be at least 1"),
+    (["--snapshots", "99"], "--snapshots .99. must lie in 1..--steps"),
+    (["--device", "tpu"], "--device 'tpu': use auto, cpu or cuda"),
+])
+def test_flag_ranges_are_one_line_errors(stage, synth_h5, tmp_path, flags, msg):
+    mod = stage("05_train_policy")
+    write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    args = train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt")
+    args = mod.build_parser().parse_args([*sum(([f"--{k.replace('_', '-')}", *map(str, v if isinstance(v, list) else [v])]
+                                               for k, v in vars(args).items() if v not in ([], None)), []), *flags])
+    with pytest.raises(UserError, match=msg):
+        mod.main(args)
+    assert not (tmp_path / "p.pt").exists()
+
+
+def test_cuda_without_cuda_is_a_one_line_error():
+    from gib.diffusion import resolve_device
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    with pytest.raises(UserError, match="no CUDA device"):
+        resolve_device("cuda")
 
 
 def test_bad_inputs_are_one_line_user_errors(stage, synth_h5, tmp_path):
@@ -155,35 +212,118 @@ def test_train_then_evaluate_round_trip(stage, tmp_path):
     assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
 
-def fake_eval(path, method, seed, sub, full, episodes=50):
+def test_episode_outcome_does_not_depend_on_the_number_of_episodes(stage, tmp_path):
+    """Episode i starts from the same state, draws the same sampler noise and so ends in the same state,
+    whether 5 or 60 episodes run (60 spans two evaluation blocks)."""
+    from gib.diffusion import load_policy
+
+    collect = stage("01_collect")
+    h5 = tmp_path / "demos.hdf5"
+    collect.main(collect.build_parser().parse_args(
+        ["--n-expert", "2", "--n-lay", "1", "--seed", "0", "--out", str(h5), "--figures", ""]))
+    write_mask(h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    stage("05_train_policy").main(train_args(stage, h5, tmp_path / "m.npz", tmp_path / "p.pt", steps=5))
+    ev = stage("06_eval")
+    pol, meta = load_policy(tmp_path / "p.pt")
+    seeds = ev.eval_seeds(60, set())
+    few = ev.rollout(pol, meta, seeds[:5], 16, torch.device("cpu"), ddim_steps=2)
+    many = ev.rollout(pol, meta, seeds, 16, torch.device("cpu"), ddim_steps=2)
+    for a, b in zip(few, many):
+        np.testing.assert_array_equal(a, b[:5])
+    final = many[3]
+    # the final states differ between episodes (the test would pass trivially if nothing moved)
+    assert len({tuple(np.round(x, 6)) for x in final[:5]}) == 5
+    # an episode of the second block, run alone, ends where it ended among 60
+    alone = ev.rollout(pol, meta, [seeds[55]], 16, torch.device("cpu"), ddim_steps=2)
+    for a, b in zip(alone, many):
+        np.testing.assert_array_equal(a[0], b[55])
+
+
+def fake_eval(path, method, seed, sub, full, episodes=50, per_episode=None, **extra):
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(dict(subtask_success=sub, full_task_success=full, episodes=episodes, seed=seed,
-                                    mask_method=method, subtask_names=["pick", "place", "close"])))
+    r = dict(subtask_success=sub, full_task_success=full, episodes=episodes, seed=seed,
+             mask_method=method, subtask_names=["pick", "place", "close"], **extra)
+    if per_episode is not None:
+        r["episode_full_task"] = [int(x) for x in per_episode]
+    path.write_text(json.dumps(r))
 
 
 def test_summary_table_format(stage, tmp_path):
     ev = stage("06_eval")
     d = tmp_path / "results"
     gib = [([0.9, 0.8, 0.7], 0.6), ([0.8, 0.8, 0.6], 0.5), ([1.0, 0.9, 0.8], 0.7)]
+    E = 10
     for s, (sub, full) in enumerate(gib):
-        fake_eval(d / f"eval_gib_s{s}.json", "gib", s, sub, full)
-    fake_eval(d / "eval_all_s0.json", "all", 0, [0.5, 0.4, 0.3], 0.2)
+        fake_eval(d / f"eval_gib_s{s}.json", "gib", s, sub, full, episodes=E, per_episode=np.arange(E) < full * E)
+    # All data fails every episode that GiB solves minus one: the paired difference is known exactly per seed
+    for s, (_, full) in enumerate(gib):
+        fake_eval(d / f"eval_all_s{s}.json", "all", s, [0.5, 0.4, 0.3], full - 0.1, episodes=E,
+                  per_episode=np.arange(E) < full * E - 1)
+    fake_eval(d / "eval_lof_s0.json", "lof", 0, [0.5, 0.4, 0.3], 0.2)  # an old evaluation: no per-episode outcomes
     (d / "notes.json").write_text("{}")  # not an eval_*_s*.json: ignored
     fig = tmp_path / "figures" / "success.png"
     ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--figure", str(fig)]))
     lines = (d / "table.md").read_text().splitlines()
     header = next(i for i, l in enumerate(lines) if l.startswith("| Method"))
-    assert lines[header] == "| Method | Pick | Place | Close | Full task | Seeds | Episodes/seed |"
-    assert lines[header + 1] == "|---|---|---|---|---|---|---|"
-    rows = lines[header + 2:]
-    assert rows[0].startswith("| All data |") and rows[1].startswith("| GiB masked |")  # paper order
-    cells = [c.strip() for c in rows[1].strip("|").split("|")]
+    assert lines[header] == ("| Method | Pick | Place | Close | Full task | Full task per seed | GiB − method (95% CI) "
+                             "| Seeds | Episodes/seed |")
+    assert lines[header + 1] == "|---|---|---|---|---|---|---|---|---|"
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")] for r in lines[header + 2:]}
+    assert list(rows) == ["All data", "LOF masked", "GiB masked"]  # paper order
     vals = np.array([s + [f] for s, f in gib])
+    g = rows["GiB masked"]
     for c in range(4):
-        assert cells[1 + c] == f"{vals[:, c].mean():.2f} ± {vals[:, c].std(ddof=1):.2f}"
-    assert cells[5] == "3 (0, 1, 2)" and cells[6] == "50"
-    assert [c.strip() for c in rows[0].strip("|").split("|")][1:6] == ["0.50", "0.40", "0.30", "0.20", "1 (0)"]
+        assert g[1 + c] == f"{vals[:, c].mean():.2f} ± {vals[:, c].std(ddof=1):.2f}"
+    assert g[5] == "0.60 / 0.50 / 0.70" and g[6] == "(reference)" and g[7] == "3 (0, 1, 2)" and g[8] == "10"
+    # GiB - All: +1 in one episode of 10 per seed, 0 elsewhere; never negative, so the interval is in [0, 1]
+    import re
+
+    m = re.fullmatch(r"\+0\.10 \[([+-]\d\.\d\d), ([+-]\d\.\d\d)\]", rows["All data"][6])
+    assert m and 0.0 <= float(m.group(1)) < 0.10 < float(m.group(2)) <= 1.0, rows["All data"][6]
+    assert rows["LOF masked"][6] == "–" and rows["LOF masked"][5] == "0.20"
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_paired_bootstrap_known_answers():
+    from gib.stats import paired_bootstrap_diff
+
+    ones, zeros = np.ones((3, 20)), np.zeros((3, 20))
+    assert paired_bootstrap_diff(ones, zeros) == (1.0, 1.0, 1.0)
+    assert paired_bootstrap_diff(zeros, zeros) == (0.0, 0.0, 0.0)
+    # one seed, independent fair coins: the interval is the normal one, mean +- 1.96 sd / sqrt(E)
+    rng = np.random.default_rng(0)
+    a = rng.integers(0, 2, (1, 4000))
+    b = np.zeros_like(a)
+    m, lo, hi = paired_bootstrap_diff(a, b, n_boot=4000)
+    se = a.std() / np.sqrt(a.size)
+    assert m == pytest.approx(a.mean())
+    assert lo == pytest.approx(m - 1.96 * se, abs=0.004) and hi == pytest.approx(m + 1.96 * se, abs=0.004)
+    # seeds that disagree widen the interval: seed 0 always +1, seed 1 always 0, so the mean of a
+    # resample of 2 seeds is 0, 0.5 or 1 (probabilities 1/4, 1/2, 1/4) and the 95% interval is [0, 1]
+    a2 = np.stack([np.ones(50), np.zeros(50)])
+    assert paired_bootstrap_diff(a2, np.zeros_like(a2)) == (0.5, 0.0, 1.0)
+    # pairing: a = b + noise shared by both cancels exactly
+    shared = rng.integers(0, 2, (3, 50)).astype(float)
+    assert paired_bootstrap_diff(shared, shared) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError):
+        paired_bootstrap_diff(np.ones((2, 3)), np.ones((2, 4)))
+
+
+def test_learning_curve_figure_and_plateau_rule(stage, tmp_path, capsys):
+    ev = stage("06_eval")
+    d = tmp_path / "lc"
+    E = 100
+    # oracle: 0.3, 0.8, 0.9, 0.92 -> budgets 4000 and 8000 hold the best mean in their interval
+    for m, rates in (("oracle", (0.3, 0.8, 0.9, 0.92)), ("all", (0.1, 0.3, 0.5, 0.52))):
+        for n, r in zip((1000, 2000, 4000, 8000), rates):
+            for s in range(3):
+                fake_eval(d / f"eval_{m}_n{n}_s{s}.json", m, s, [1.0, 1.0, 1.0], r, episodes=E,
+                          per_episode=np.arange(E) < r * E, train_steps=n, denoiser="mlp")
+    out = tmp_path / "lc.png"
+    res = ev.main(ev.build_parser().parse_args(["--learning-curve", str(d), "--out", str(out)]))
+    assert res["chosen"] == 4000
+    assert "smallest budget on the plateau of every mlp curve: 4000 steps" in capsys.readouterr().out
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_summary_and_sweep_errors(stage, tmp_path):
