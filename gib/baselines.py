@@ -1,6 +1,8 @@
 """The paper's data-filtering baselines, scored the way 04_score.py needs them.
 
-They live here so that 04_score.py reads like GiB's own section (Eq. 4-6, Eq. 2).
+They live here, with what each one sees (flat_states, standardised_states, the per-subtask
+mean features of lof_subtask_scores) and how a demo-level score becomes a mask
+(drop_whole_demos), so that 04_score.py reads like GiB's own section (Eq. 4-6, Eq. 2).
 
 - LOF (Breunig et al. 2000): scikit-learn's LocalOutlierFactor over one fixed-size
   feature per subtask.
@@ -15,6 +17,23 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.special import digamma
+
+from gib.io import demo_starts, episode_ends, subtask_rows
+
+
+# ----------------------------------------------------------------------------
+# what the baselines see
+# ----------------------------------------------------------------------------
+def flat_states(demo: dict, dtype=np.float32) -> np.ndarray:
+    """(T, S): one demo's low-dim observations side by side, keys in sorted order."""
+    T = len(demo["actions"])
+    return np.concatenate([np.asarray(demo["obs"][key], dtype).reshape(T, -1) for key in sorted(demo["obs"])], 1)
+
+
+def standardised_states(demos: list) -> np.ndarray:
+    """(sum T_i, S): every step's flat_states, standardised over the whole data set."""
+    x = np.concatenate([flat_states(dm, np.float64) for dm in demos])
+    return (x - x.mean(0)) / (x.std(0) + 1e-8)
 
 
 # ----------------------------------------------------------------------------
@@ -36,6 +55,26 @@ def lof_scores(features: np.ndarray, n_neighbors: int = 20) -> np.ndarray:
     lof = LocalOutlierFactor(n_neighbors=min(n_neighbors, n - 1))
     lof.fit(f)
     return -lof.negative_outlier_factor_
+
+
+def lof_subtask_scores(x: np.ndarray, starts, bounds, n_neighbors: int = 20) -> np.ndarray:
+    """LOF scores (N, k), NaN where a subtask is absent: one LOF per subtask j over the present
+    subtasks' features, each the mean of x (sum T_i, F) over the subtask's rows.
+
+    Deviation: the paper does not say what LOF sees. Here: one fixed-size feature per
+    subtask, the mean over its steps of the BED latents (04_score.py --lof-features latent,
+    the same z GiB uses: only the detector differs) or of the standardised low-dim
+    observations (--lof-features state, a detector on the raw data); one LOF per subtask j.
+    """
+    N, k, _ = bounds.shape
+    present = bounds[:, :, 1] > bounds[:, :, 0]
+    scores = np.full((N, k), np.nan)
+    for j in range(k):
+        ix = np.flatnonzero(present[:, j])
+        if len(ix):
+            feats = np.stack([x[subtask_rows(starts, bounds, i, j)].mean(0) for i in ix])
+            scores[ix, j] = lof_scores(feats, n_neighbors)
+    return scores
 
 
 # ----------------------------------------------------------------------------
@@ -81,12 +120,12 @@ def train_vae_embed(x: np.ndarray, latent_dim: int = 8, steps: int = 1000, batch
     return mu.numpy().astype(np.float64)
 
 
-def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, k: int = 5, batch: int = 1024, passes: int = 4,
+def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, n_neighbors: int = 5, batch: int = 1024, passes: int = 4,
                      seed: int = 0) -> np.ndarray:
     """KSG estimator (Kraskov et al. 2004, algorithm 1), each sample's term.
 
-    I_i = psi(k) + psi(n) - psi(n_x,i + 1) - psi(n_y,i + 1), with eps_i the max-norm
-    distance from sample i to its k-th neighbour in the joint space (x, y) and
+    I_i = psi(k) + psi(n) - psi(n_x,i + 1) - psi(n_y,i + 1), k = n_neighbors (Kraskov's k), with
+    eps_i the max-norm distance from sample i to its k-th neighbour in the joint space (x, y) and
     n_x,i, n_y,i the numbers of other samples strictly closer than eps_i in x alone
     and in y alone. mean(I_i) estimates I(X; Y) in nats.
     Samples are split into random batches of `batch` (n = the batch size), distances
@@ -100,6 +139,7 @@ def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, k: int = 5, batch: int = 1024
     x = x + rng.normal(0, 1e-8, x.shape) * (x.std(0) + 1e-12)
     y = y + rng.normal(0, 1e-8, y.shape) * (y.std(0) + 1e-12)
     N = len(x)
+    k = n_neighbors
     if N <= k:
         raise ValueError(f"KSG needs more than k={k} samples, got {N}")
     n_batches = max(1, int(round(N / batch)))
@@ -117,7 +157,7 @@ def ksg_pointwise_mi(x: np.ndarray, y: np.ndarray, k: int = 5, batch: int = 1024
     return total / (passes if n_batches > 1 else 1)
 
 
-def deminf_demo_scores(states: list, actions: list, H: int = 8, latent_dim: int = 8, k: int = 5,
+def deminf_demo_scores(states: list, actions: list, H: int = 8, latent_dim: int = 8, n_neighbors: int = 5,
                        vae_steps: int = 1000, seed: int = 0):
     """DemInf quality per demo (higher = better) and every sample's MI term.
 
@@ -127,8 +167,25 @@ def deminf_demo_scores(states: list, actions: list, H: int = 8, latent_dim: int 
     A = np.concatenate([action_chunks(np.asarray(a, np.float32), H) for a in actions])
     z_s = train_vae_embed(S, latent_dim, steps=vae_steps, seed=seed)
     z_a = train_vae_embed(A, latent_dim, steps=vae_steps, seed=seed + 1)
-    mi = ksg_pointwise_mi(z_s, z_a, k=k, seed=seed)
-    ends = np.cumsum([len(s) for s in states])
-    starts = np.concatenate([[0], ends[:-1]])
-    demo = np.array([mi[a:b].mean() for a, b in zip(starts, ends)])
+    mi = ksg_pointwise_mi(z_s, z_a, n_neighbors=n_neighbors, seed=seed)
+    ends = episode_ends([len(s) for s in states])
+    demo = np.array([mi[a:b].mean() for a, b in zip(demo_starts(ends), ends)])
     return demo, mi
+
+
+def drop_whole_demos(demo_quality: np.ndarray, present: np.ndarray, rho: int) -> np.ndarray:
+    """beta (N, k) for a demo-level score: drop the lowest-quality demos (all their present
+    subtasks) until about rho subtasks are gone.
+
+    A demo is dropped while that brings the number removed no further from rho
+    than stopping would.
+    """
+    beta = np.ones(present.shape, dtype=np.int8)
+    removed = 0
+    for i in np.argsort(demo_quality, kind="stable"):
+        n = int(present[i].sum())
+        if removed >= rho or (removed + n - rho) > (rho - removed):
+            break
+        beta[i, present[i]] = 0
+        removed += n
+    return beta

@@ -53,6 +53,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from gib import robot  # noqa: E402
+from gib.io import SUBTASK_NAMES  # noqa: E402
 
 # Deviation: robosuite's `states` hold time, qpos and qvel only; the actuators' filter state and
 # ctrl are added, or set_state(states[t]) would not replay a demo exactly.
@@ -81,7 +82,7 @@ def _axis_angle_matrix(v):
 
 
 class DrawerEnv:
-    SUBTASK_NAMES = ("pick", "place", "close")
+    SUBTASK_NAMES = tuple(SUBTASK_NAMES)   # gib.io.SUBTASK_NAMES, the one definition
     ENV_NAME = "GiBDrawer"
     CONTROL_HZ = 20
     POS_SCALE = 0.02     # m of target motion per step at |a| = 1 (0.4 m/s at 20 Hz)

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+# The drawer task's subtasks, in order: the one definition (gib.env.DrawerEnv, 01 and the
+# HDF5's default use it; a file's own `subtask_names` attribute wins where it has one).
 SUBTASK_NAMES = ["pick", "place", "close"]
 # The low-dim observation keys (robomimic names), in the order stages concatenate them.
 LOWDIM_KEYS = ["robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robot0_joint_pos", "object"]
@@ -225,15 +227,64 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
     return dict(demo_names=names, demos=demos, subtask_names=subtask_names, env_args=env_args)
 
 
+def obs_keys_of(path, made_by="01_collect.py") -> list:
+    """The observation keys of the file's first demo (robomimic layout), without reading any data."""
+    import h5py
+
+    p = require_file(path, made_by)
+    try:
+        with h5py.File(p, "r") as f:
+            first = sorted((n for n in f["data"].keys() if n.startswith("demo_")), key=demo_sort_key)[0]
+            return list(f["data"][first]["obs"].keys())
+    except (OSError, KeyError, IndexError):
+        raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs: rerun {made_by}") from None
+
+
 def _attr_str(v):
     if v is None:
         return None
     return v.decode() if isinstance(v, bytes) else str(v)
 
 
+# ----------------------------------------------------------------------------
+# where a demo's and a subtask's rows are (the stages concatenate every demo's steps)
+# ----------------------------------------------------------------------------
 def episode_ends(lengths) -> np.ndarray:
     """Cumulative ends: demo i is rows [ends[i-1], ends[i])."""
     return np.cumsum(np.asarray(lengths, dtype=np.int64)).astype(np.int64)
+
+
+def demo_starts(ends) -> np.ndarray:
+    """First row of each demo, from the episode ends: demo i is rows [starts[i], ends[i])."""
+    ends = np.asarray(ends, dtype=np.int64)
+    return np.concatenate([[0], ends[:-1]]).astype(np.int64)
+
+
+def subtask_rows(starts, bounds, i: int, j: int) -> slice:
+    """The rows of subtask j of demo i: bounds (N, k, 2) holds [start, end) inside each demo."""
+    return slice(int(starts[i] + bounds[i, j, 0]), int(starts[i] + bounds[i, j, 1]))
+
+
+def signal_bounds(signals: dict, subtask_names, T: int) -> np.ndarray:
+    """Subtask bounds (k, 2) [start, end) from MimicGen-style subtask signals (0/1 per step).
+
+    Subtask j is [end_{j-1}, first t >= end_{j-1} with signals[name_j][t] == 1, plus 1).
+    The last subtask always runs to T (what follows its completion is still its data);
+    a subtask whose signal never fires takes the rest of the demo, and the ones after
+    it are absent (start == end == T). The segments tile [0, T).
+    """
+    k = len(subtask_names)
+    bounds = np.full((k, 2), T, dtype=np.int64)
+    start = 0
+    for j, name in enumerate(subtask_names):
+        if start >= T:
+            break
+        s = np.asarray(signals[name]).reshape(-1)[:T]
+        fired = np.flatnonzero(s[start:] > 0)
+        end = T if (len(fired) == 0 or j == k - 1) else start + int(fired[0]) + 1
+        bounds[j] = (start, end)
+        start = end
+    return bounds
 
 
 def check_demo_names(names_a, names_b, file_a, file_b):

@@ -188,14 +188,16 @@ def test_top_rho_beta_hand_example(score):
     assert beta.tolist() == [[1, 0, 1], [0, 1, 1]]
 
 
-def test_drop_whole_demos_about_rho(score):
+def test_drop_whole_demos_about_rho():
+    from gib.baselines import drop_whole_demos
+
     present = np.array([[1, 1, 1], [1, 0, 0], [1, 1, 1], [1, 1, 1]], bool)
     quality = np.array([0.5, 0.1, 0.2, 0.9])                     # drop order: demo 1 (1), demo 2 (3), demo 0 (3)
-    b = score.drop_whole_demos(quality, present, 4)
+    b = drop_whole_demos(quality, present, 4)
     assert (b == 0).sum() == 4 and np.all(b[1, 0] == 0) and np.all(b[2] == 0)
-    b = score.drop_whole_demos(quality, present, 5)              # 4 (1 short) beats 7 (2 over)
+    b = drop_whole_demos(quality, present, 5)              # 4 (1 short) beats 7 (2 over)
     assert (b == 0).sum() == 4
-    b = score.drop_whole_demos(quality, present, 6)              # 7 (1 over) no further than 4 (2 short)
+    b = drop_whole_demos(quality, present, 6)              # 7 (1 over) no further than 4 (2 short)
     assert (b == 0).sum() == 7
 
 
@@ -223,8 +225,8 @@ def test_ksg_matches_gaussian_mutual_information():
     r = 0.8
     x = rng.normal(size=(3000, 1))
     y = r * x + np.sqrt(1 - r ** 2) * rng.normal(size=(3000, 1))
-    assert ksg_pointwise_mi(x, y, k=5).mean() == pytest.approx(-0.5 * np.log(1 - r ** 2), abs=0.05)
-    assert abs(ksg_pointwise_mi(x, rng.normal(size=(3000, 1)), k=5).mean()) < 0.05
+    assert ksg_pointwise_mi(x, y, n_neighbors=5).mean() == pytest.approx(-0.5 * np.log(1 - r ** 2), abs=0.05)
+    assert abs(ksg_pointwise_mi(x, rng.normal(size=(3000, 1)), n_neighbors=5).mean()) < 0.05
 
 
 # ---------------------------------------------------------------- bad input
