@@ -17,7 +17,8 @@ exceeding a height threshold". Both are here:
       close is the rest of the demo.
   --source env                  the simulator's subtask signals stored in the HDF5
       (datagen_info/subtask_term_signals, as MimicGen gives them): subtask j ends
-      one step after its signal first turns 1 (searching from the end of j-1).
+      one step after its signal first turns 1 (searching from the end of j-1), the
+      last one at T (gib.io.signal_bounds, which 01_collect.py labels with too).
 
 Every step of a demo belongs to exactly one subtask: the segments tile [0, T).
 A subtask that is never reached (an incomplete demo) has start == end == T; the
@@ -43,55 +44,9 @@ from collections import defaultdict
 
 import numpy as np
 
-from gib.io import UserError, check_writable, load_demos, run_cli, save_figure, save_npz
+from gib.io import UserError, check_writable, load_demos, run_cli, save_npz, signal_bounds
 
 MADE_BY = "01_collect.py"
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        description="Stage 03: segment each demo into subtasks [start, end) (GiB, 'Subtask segmentation').",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
-    p.add_argument("--out", default="data/segments.npz", help="output segments artifact")
-    p.add_argument("--source", default="heuristic", choices=["heuristic", "env"],
-                   help="heuristic: gripper and end-effector-height cues only; env: the HDF5's subtask signals")
-    p.add_argument("--lift", type=float, default=0.03,
-                   help="heuristic: metres the end effector must rise, gripper closed on the object, to end 'pick'")
-    p.add_argument("--open-frac", type=float, default=0.8,
-                   help="heuristic: the gripper counts as closed below this fraction of its open width")
-    p.add_argument("--empty-width", type=float, default=-1.0,
-                   help="heuristic: finger opening (m) below which the gripper is shut on nothing; "
-                        "-1 = estimate from the data (see Deviation in the code)")
-    p.add_argument("--place-rule", default="last_lift", choices=["last_lift", "first_release"],
-                   help="heuristic: 'place' ends at the release of the last grasp-and-lift, or (naive, "
-                        "breaks on retries) of the first")
-    p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip)")
-    return p
-
-
-# ----------------------------------------------------------------------------
-# segmentation from the environment's subtask signals (MimicGen style)
-# ----------------------------------------------------------------------------
-def env_bounds(signals: dict, subtask_names, T: int) -> np.ndarray:
-    """bounds (k, 2): subtask j is [end_{j-1}, first t >= end_{j-1} with signal_j[t] == 1, plus 1).
-
-    The last subtask always runs to T (what follows its completion is still its
-    data); a subtask whose signal never fires takes the rest of the demo, and
-    the ones after it are absent (start == end == T).
-    """
-    k = len(subtask_names)
-    bounds = np.full((k, 2), T, dtype=np.int64)
-    start = 0
-    for j, name in enumerate(subtask_names):
-        if start >= T:
-            break
-        s = np.asarray(signals[name]).reshape(-1)[:T]
-        fired = np.flatnonzero(s[start:] > 0)
-        end = T if (len(fired) == 0 or j == k - 1) else start + int(fired[0]) + 1
-        bounds[j] = (start, end)
-        start = end
-    return bounds
 
 
 # ----------------------------------------------------------------------------
@@ -212,74 +167,47 @@ def boundary_error_by_group(hb, eb, groups):
     return {g: dict(n=len(ix), mae=err[ix].mean(axis=0).tolist(), worst=float(err[ix].max())) for g, ix in by.items()}
 
 
-def plot_segments(path, names, demos, hb, eb, widths, subtask_names, stats, by_group, by_group_alt, rule, alt_rule):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    k = len(subtask_names)
-    colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
-    err = np.abs(hb[:, :k - 1, 1] - eb[:, :k - 1, 1]).sum(axis=1)
-    expert_ix = [i for i, d in enumerate(demos) if d["operator"] == "expert"]
-    ex = expert_ix[0] if expert_ix else 0
-    others = [i for i in range(len(demos)) if i != ex] or [ex]
-    worst = others[int(np.argmax(err[others]))]
-    fig = plt.figure(figsize=(13, 8.5))
-    gs = fig.add_gridspec(2, 2, height_ratios=[1, 1])
-    for col, (i, label) in enumerate([(ex, "an expert demo"), (worst, "the demo the heuristic gets most wrong")]):
-        ax = fig.add_subplot(gs[0, col])
-        z = demos[i]["obs"]["robot0_eef_pos"][:, 2]
-        t = np.arange(len(z))
-        for j in range(k):
-            s, e = eb[i, j]
-            if e > s:
-                ax.axvspan(s, e, color=colors[j], alpha=0.15, label=f"env: {subtask_names[j]}")
-        ax.plot(t, z, "k-", lw=1.2, label="end-effector z (m)")
-        ax2 = ax.twinx()
-        ax2.plot(t, widths[i], color="tab:red", lw=1.0, alpha=0.8, label="gripper opening (m)")
-        ax2.set_ylabel("gripper opening (m)", color="tab:red")
-        for j in range(k - 1):
-            if hb[i, j, 1] < len(z):
-                ax.axvline(hb[i, j, 1], color="k", ls="--", lw=1.2,
-                           label="heuristic boundary" if j == 0 else None)
-        errs = ", ".join(e for e in (demos[i]["gt_errors"] or []) if e) or "none"
-        ax.set_title(f"{names[i]} ({label})\noperator={demos[i]['operator']}, errors: {errs}", fontsize=9)
-        ax.set_xlabel("step")
-        ax.set_ylabel("end-effector z (m)")
-        h1, l1 = ax.get_legend_handles_labels()
-        h2, l2 = ax2.get_legend_handles_labels()
-        ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper right")
-
-    ax = fig.add_subplot(gs[1, 0])
-    x = np.arange(k)
-    ax.bar(x - 0.2, [s["mae_start"] for s in stats], 0.4, label="start boundary")
-    ax.bar(x + 0.2, [s["mae_end"] for s in stats], 0.4, label="end boundary")
-    ax.set_xticks(x, [f"{n}\n(IoU {s['iou']:.2f}, n={s['n']})" for n, s in zip(subtask_names, stats)])
-    ax.set_ylabel("mean |heuristic - env| (steps)")
-    ax.set_title("Heuristic vs env-signal boundaries, per subtask")
-    ax.legend(fontsize=8)
-
-    ax = fig.add_subplot(gs[1, 1])
-    groups = sorted(by_group, key=lambda g: (g != "expert", g))
-    y = np.arange(len(groups))
-    h = 0.8 / k
-    for j in range(k - 1):
-        ax.barh(y + (j - (k - 1) / 2) * h, [by_group[g]["mae"][j] for g in groups], h,
-                color=colors[j], label=f"end of {subtask_names[j]}")
-    ax.barh(y + ((k - 1) - (k - 1) / 2) * h, [by_group_alt[g]["mae"][k - 2] for g in groups], h, color="white",
-            edgecolor=colors[k - 2], hatch="///", label=f"end of {subtask_names[k - 2]}, --place-rule {alt_rule}")
-    ax.set_yticks(y, [f"{g} (n={by_group[g]['n']})" for g in groups], fontsize=8)
-    ax.invert_yaxis()
-    ax.set_xlabel("mean |heuristic - env| (steps)")
-    ax.set_title(f"Boundary error by error kind (--place-rule {rule});\n"
-                 "retries break a naive script (the paper's Limitation)", fontsize=10)
-    ax.legend(fontsize=8)
-    fig.suptitle("Stage 03: subtask segmentation from gripper and end-effector-height cues", fontsize=12)
-    fig.tight_layout()
-    save_figure(fig, path)
+def print_comparison(subtask_names, stats, by_group, by_group_alt, rule, alt_rule):
+    print("\nheuristic vs env signals (steps; demos where both have the subtask):")
+    print(f"  {'subtask':<8} {'n':>4} {'MAE start':>10} {'MAE end':>9} {'IoU':>6} {'presence differs':>17}")
+    for n, st in zip(subtask_names, stats):
+        print(f"  {n:<8} {st['n']:>4} {st['mae_start']:>10.2f} {st['mae_end']:>9.2f} {st['iou']:>6.3f} "
+              f"{st['presence_mismatch']:>17}")
+    print(f"\nboundary error by demo kind (mean |heuristic - env| of each inner boundary, steps; "
+          f"--place-rule {rule}, and {alt_rule} for comparison):")
+    print(f"  {'kind':<16} {'n':>3} " + " ".join(f"{'end ' + n:>10}" for n in subtask_names[:-1])
+          + f" {'worst':>6} {'end ' + subtask_names[-2] + ' (' + alt_rule + ')':>28} {'worst':>6}")
+    for g in sorted(by_group, key=lambda g: (g != "expert", g)):
+        b, a = by_group[g], by_group_alt[g]
+        print(f"  {g:<16} {b['n']:>3} " + " ".join(f"{m:>10.2f}" for m in b["mae"])
+              + f" {b['worst']:>6.0f} {a['mae'][-1]:>28.2f} {a['worst']:>6.0f}")
 
 
 # ----------------------------------------------------------------------------
+# the stage
+# ----------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description="Stage 03: segment each demo into subtasks [start, end) (GiB, 'Subtask segmentation').",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
+    p.add_argument("--out", default="data/segments.npz", help="output segments artifact")
+    p.add_argument("--source", default="heuristic", choices=["heuristic", "env"],
+                   help="heuristic: gripper and end-effector-height cues only; env: the HDF5's subtask signals")
+    p.add_argument("--lift", type=float, default=0.03,
+                   help="heuristic: metres the end effector must rise, gripper closed on the object, to end 'pick'")
+    p.add_argument("--open-frac", type=float, default=0.8,
+                   help="heuristic: the gripper counts as closed below this fraction of its open width")
+    p.add_argument("--empty-width", type=float, default=-1.0,
+                   help="heuristic: finger opening (m) below which the gripper is shut on nothing; "
+                        "-1 = estimate from the data (see Deviation in the code)")
+    p.add_argument("--place-rule", default="last_lift", choices=["last_lift", "first_release"],
+                   help="heuristic: 'place' ends at the release of the last grasp-and-lift, or (naive, "
+                        "breaks on retries) of the first")
+    p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip)")
+    return p
+
+
 def main(args):
     if args.lift <= 0:
         raise UserError(f"--lift {args.lift} must be positive (metres)")
@@ -305,7 +233,7 @@ def main(args):
         return np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k, rule)
                          for d, w in zip(demos, widths)])
     hb = heuristic(args.place_rule) if k == 3 else None
-    eb = np.stack([env_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
+    eb = np.stack([signal_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
     bounds = hb if args.source == "heuristic" else eb
     if bounds is None:
         raise UserError(f"the heuristic segmenter is written for the 3-subtask drawer task, not k={k}: "
@@ -321,23 +249,13 @@ def main(args):
     print("subtasks present: " + ", ".join(f"{n} {int(present[:, j].sum())}/{N}" for j, n in enumerate(subtask_names)))
     if hb is not None and eb is not None:
         stats = compare(hb, eb)
-        print("\nheuristic vs env signals (steps; demos where both have the subtask):")
-        print(f"  {'subtask':<8} {'n':>4} {'MAE start':>10} {'MAE end':>9} {'IoU':>6} {'presence differs':>17}")
-        for n, s in zip(subtask_names, stats):
-            print(f"  {n:<8} {s['n']:>4} {s['mae_start']:>10.2f} {s['mae_end']:>9.2f} {s['iou']:>6.3f} "
-                  f"{s['presence_mismatch']:>17}")
         groups = demo_groups(demos)
         by_group = boundary_error_by_group(hb, eb, groups)
         by_group_alt = boundary_error_by_group(heuristic(alt_rule), eb, groups)
-        print(f"\nboundary error by demo kind (mean |heuristic - env| of each inner boundary, steps; "
-              f"--place-rule {args.place_rule}, and {alt_rule} for comparison):")
-        print(f"  {'kind':<16} {'n':>3} " + " ".join(f"{'end ' + n:>10}" for n in subtask_names[:-1])
-              + f" {'worst':>6} {'end ' + subtask_names[-2] + ' (' + alt_rule + ')':>28} {'worst':>6}")
-        for g in sorted(by_group, key=lambda g: (g != "expert", g)):
-            b, a = by_group[g], by_group_alt[g]
-            print(f"  {g:<16} {b['n']:>3} " + " ".join(f"{m:>10.2f}" for m in b["mae"])
-                  + f" {b['worst']:>6.0f} {a['mae'][-1]:>28.2f} {a['worst']:>6.0f}")
+        print_comparison(subtask_names, stats, by_group, by_group_alt, args.place_rule, alt_rule)
         if args.figure:
+            from gib.figures import plot_segments
+
             plot_segments(args.figure, names, demos, hb, eb, widths, subtask_names, stats, by_group, by_group_alt,
                           args.place_rule, alt_rule)
             print(f"wrote {args.figure}")

@@ -3,7 +3,7 @@ import h5py
 import numpy as np
 import pytest
 
-from gib.io import UserError
+from gib.io import UserError, signal_bounds
 
 
 @pytest.fixture
@@ -15,7 +15,7 @@ def run(seg, *argv):
     return seg.main(seg.build_parser().parse_args(list(argv)))
 
 
-def test_env_bounds_hand_example(seg):
+def test_signal_bounds_hand_example():
     names = ["pick", "place", "close"]
     T = 12
     sig = {"pick": np.zeros(T), "place": np.zeros(T), "close": np.zeros(T)}
@@ -23,19 +23,19 @@ def test_env_bounds_hand_example(seg):
     sig["place"][1] = 1             # fires before pick ends: ignored
     sig["place"][8:] = 1            # -> place = [4, 9)
     sig["close"][10] = 1            # last subtask runs to T whatever its signal
-    b = seg.env_bounds(sig, names, T)
+    b = signal_bounds(sig, names, T)
     assert b.tolist() == [[0, 4], [4, 9], [9, 12]]
 
 
-def test_env_bounds_incomplete_demo_has_absent_subtasks(seg):
+def test_signal_bounds_incomplete_demo_has_absent_subtasks():
     names = ["pick", "place", "close"]
     T = 10
     sig = {n: np.zeros(T) for n in names}
     sig["pick"][4:] = 1             # place never fires: it takes the tail, close is absent
-    b = seg.env_bounds(sig, names, T)
+    b = signal_bounds(sig, names, T)
     assert b.tolist() == [[0, 5], [5, 10], [10, 10]]
     sig["pick"][:] = 0              # pick never fires: the whole demo is pick
-    assert seg.env_bounds(sig, names, T).tolist() == [[0, 10], [10, 10], [10, 10]]
+    assert signal_bounds(sig, names, T).tolist() == [[0, 10], [10, 10], [10, 10]]
 
 
 def _traj(z, w):
