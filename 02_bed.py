@@ -12,7 +12,13 @@ demonstrations at w = 1:
              + q * sum_i w_i * ||Z - z_i||                                           path consistency
              + k * (m*N - sum_j w_j)^2                                               size prior
 
-phi maps a state to z in R^d (here the state and its change since the previous step: a
+(In the code the size prior's weight k is `size_weight`, --size-weight, because k also counts
+subtasks, and the latent size d is `latent_dim`, --latent-dim, because d is also Eq. 6's
+distance: README "Notation".) Written per demo, L = sum_i w_i r_i + k (mN - sum w)^2 with
+r_i demo i's inconsistency (`eq3_terms`); w_i goes down while r_i exceeds the size prior's
+pull 2k(mN - sum w).
+
+phi maps a state to z in R^{latent_dim} (here the state and its change since the previous step: a
 Deviation, see DELTA_KEYS); g_i is the latent of demo i's last state, G the
 w-weighted mean of the g_i; z_i is demo i's latent trajectory and Z the
 w-weighted mean of the z_i brought to one common length. Each w_i is clipped to
@@ -20,8 +26,8 @@ w-weighted mean of the z_i brought to one common length. Each w_i is clipped to
 
 Reads:  data/demos.hdf5 (stage 01; any robomimic-layout file with actions and obs)
 Writes: data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
-                       z (sum T_i, d) float32, episode_ends (N,) int64
-        data/bed.pt    encoder phi (config, weights, normalisation): gib.nets.load_bed_encoder
+                       z (sum T_i, latent_dim) float32, episode_ends (N,) int64
+        data/bed.pt    encoder phi (config, weights, standardisation): gib.nets.load_bed_encoder
         figures/bed_weights.png, figures/bed_loss.png
 
 Example:
@@ -32,71 +38,17 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
-import h5py
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_writable, episode_ends, load_demos,
-                    require_file, run_cli, save_figure, save_npz, save_torch, seed_everything)
-from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Normaliser, encoder_checkpoint,
+from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_writable, demo_starts, episode_ends, load_demos,
+                    obs_keys_of, require_file, run_cli, save_npz, save_torch, seed_everything)
+from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
                       with_deltas)
-
-
-def build_parser():
-    p = argparse.ArgumentParser(
-        description="BED (Eq. 3): learn latents z and a weight w per demonstration (1 good, 0 bad).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
-    p.add_argument("--out", default="data/bed.npz", help="output .npz; the encoder checkpoint goes beside it (.pt)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
-    p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png ('' to skip)")
-    g = p.add_argument_group("Eq. 3")
-    g.add_argument("--c", type=float, default=20.0, help="weight of the action-consistency (BC) term")
-    g.add_argument("--h", type=float, default=1.0, help="weight of the goal-consistency term")
-    g.add_argument("--q", type=float, default=1.0, help="weight of the path-consistency term")
-    g.add_argument("--k", type=float, default=1.0, help="strength of the size prior (m*N - sum w)^2")
-    g.add_argument("--m", type=float, default=0.6,
-                   help="expected FRACTION of good demos, in (0, 1]; 0.6 ~ the default data set's 40/70")
-    g.add_argument("--d", type=int, default=32, help="latent dimension of z")
-    g = p.add_argument_group("training")
-    g.add_argument("--epochs", type=int, default=600,
-                   help="passes over the N demos (each: --steps-per-demo sampled steps + the whole resampled path)")
-    g.add_argument("--warmup", type=int, default=100, help="first epochs with w held at 1 (only theta trains)")
-    g.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate of phi and the action head")
-    g.add_argument("--lr-w", type=float, default=0.05, help="step size of the projected gradient step on w (capped at 1/(2kN))")
-    g.add_argument("--path-len", type=int, default=32, help="common length T of the latent paths (Z is T x d)")
-    g.add_argument("--steps-per-demo", type=int, default=16, help="steps sampled per demo per epoch for the BC term")
-    g.add_argument("--encoder-grad", choices=["bc", "all"], default="bc",
-                   help="which Eq. 3 terms train phi: only the action (BC) term, or all of them")
-    g.add_argument("--threads", type=int, default=1,
-                   help="torch CPU threads; the networks are small, so 1 is usually fastest")
-    g.add_argument("--obs", choices=["auto", "lowdim"], default="auto",
-                   help="auto: low-dim keys plus every camera in the file; lowdim: ignore cameras")
-    g.add_argument("--delta-keys", nargs="*", default=None, metavar="KEY",
-                   help="low-dim keys whose step-to-step change s_t - s_{t-1} phi also sees; None (the default): "
-                        f"those of {' '.join(DELTA_KEYS)} in the file; the flag with no keys: the paper's "
-                        "states only")
-    return p
-
-
-# ----------------------------------------------------------------------------
-# the data: every step of every demo, concatenated (demo i is rows ends[i-1]:ends[i])
-# ----------------------------------------------------------------------------
-def choose_obs_keys(path, mode):
-    with h5py.File(path, "r") as f:
-        names = [n for n in f["data"].keys() if n.startswith("demo_")] if "data" in f else []
-        if not names:
-            raise UserError(f"{path} holds no demos (data/demo_*): rerun 01_collect.py")
-        available = list(f[f"data/{names[0]}/obs"].keys()) if f"data/{names[0]}/obs" in f else []
-    lowdim = [k for k in LOWDIM_KEYS if k in available]
-    images = [k for k in IMAGE_KEYS if k in available] if mode == "auto" else []
-    if not lowdim and not images:
-        raise UserError(f"{path}: obs has none of {LOWDIM_KEYS + IMAGE_KEYS}; available: {available}")
-    return lowdim, images
-
 
 # Deviation (what phi sees): the paper's phi maps a state s_t to z_t. Here phi also sees the
 # step-to-step change s_t - s_{t-1} of the hand, gripper and object observations (as a frame
@@ -105,6 +57,198 @@ def choose_obs_keys(path, mode):
 # --seed 1 and 2, never the default data): GiB's subtask AUROC 0.978 -> 0.985 and 0.961 -> 0.975.
 # `--delta-keys` with no keys gives the paper's states-only encoder.
 DELTA_KEYS = ("robot0_eef_pos", "robot0_gripper_qpos", "object")
+
+
+
+# ----------------------------------------------------------------------------
+# Eq. (3), term by term
+# ----------------------------------------------------------------------------
+def weighted_mean(w, x):
+    """sum_i w_i x_i / sum_i w_i (uniform if every w is 0)."""
+    w = w if float(w.sum()) > 0 else torch.ones_like(w)
+    return (w.reshape(-1, *[1] * (x.dim() - 1)) * x).sum(0) / w.sum()
+
+
+def eq3_terms(w, bc, g, z, m, c, h, q, size_weight):
+    """The four terms of Eq. (3), and each demo's inconsistency r_i.
+
+    w  (N,)       demo weights
+    bc (N,)       per-demo action error: the mean over demo i's steps of ||pi_hat_theta(s) - a||^2
+    g  (N, latent_dim)     terminal latents g_i
+    z  (N, T, latent_dim)  latent paths z_i resampled to the common length T
+    size_weight   the paper's k (the size prior's weight)
+    Returns a dict of scalar tensors action, goal, path, size (their sum is L), G, Z, and
+    r (N,) = dL/dw_i without the size prior, detached: BED's ranking score.
+
+    Deviation (G and Z): the appendix with their exact form is missing. Here they are the
+    w-weighted means recomputed at every step from the current latents and weights and held
+    fixed within the step (stop-gradient), like the centroid step of k-means: the gradient
+    moves w_i and z_i towards consistency, never the target itself.
+    Deviation (norms): ||Z - z_i|| is the Frobenius norm of the T x latent_dim difference
+    divided by sqrt(T), the root-mean-square per-step distance, so its scale does not depend on T.
+    """
+    N, T = z.shape[0], z.shape[1]
+    G = weighted_mean(w.detach(), g.detach())          # nominal goal, (latent_dim,)
+    Z = weighted_mean(w.detach(), z.detach())          # nominal latent path, (T, latent_dim)
+    goal_dist = torch.linalg.vector_norm(G - g, dim=-1)                 # ||G - g_i||
+    path_dist = torch.linalg.vector_norm((Z - z).reshape(N, -1), dim=-1)  # ||Z - z_i||_F (/ sqrt(T) below)
+    # Eq. (3)
+    action = c * (1.0 / N) * (w * bc).sum()
+    goal = h * (w * goal_dist).sum()
+    path = q * (w * path_dist / math.sqrt(T)).sum()
+    size = size_weight * (m * N - w.sum()) ** 2        # the paper's k (m N - sum_j w_j)^2
+    # Eq. (3) per demo: L = sum_i w_i r_i + size, so r_i = dL/dw_i without the size prior
+    r = (c / N * bc + h * goal_dist + q * path_dist / math.sqrt(T)).detach()
+    return dict(action=action, goal=goal, path=path, size=size, G=G, Z=Z, r=r)
+
+
+def per_demo_mean(x, demo, N):
+    """Mean of x (B,) over the rows of each demo: (N,)."""
+    s = torch.zeros(N, dtype=x.dtype).index_add_(0, demo, x)
+    n = torch.zeros(N, dtype=x.dtype).index_add_(0, demo, torch.ones_like(x))
+    return s / n.clamp_min(1)
+
+
+def project(w):
+    """The projection of the projected gradient step: clip every w_i to [0, 1]."""
+    with torch.no_grad():
+        w.clamp_(0.0, 1.0)
+    return w
+
+
+# ----------------------------------------------------------------------------
+# training: one step of Eq. 3 on (theta, w), and the loop
+# ----------------------------------------------------------------------------
+@dataclass
+class Bed:
+    """What training makes: the networks, w, and the histories the figures draw."""
+    phi: Encoder
+    head: ActionHead
+    embedder: BedEncoder          # phi with its input standardisation
+    opt: torch.optim.Optimizer    # Adam on theta = (phi, head)
+    w: torch.Tensor               # (N,) one learnable weight per demonstration
+    eta: float                    # step size of the projected gradient step on w
+    hist_w: np.ndarray = None     # (epochs + 1, N) w after each epoch
+    hist_terms: np.ndarray = None  # (epochs, 5) action, goal, path, size, total L
+    hist_r: np.ndarray = None     # (epochs, N) r_i of each epoch
+
+
+def bed_step(bed: Bed, data, rows, demo_of_sample, path, args, warm: bool) -> dict:
+    """One step of Eq. 3: the BC term on the sampled rows, the goal and path terms on every
+    demo's resampled path; Adam on theta, then (after warm-up) a projected step on w."""
+    lo, hi, frac = path
+    N = len(demo_of_sample) // args.steps_per_demo
+    phi, obs = bed.phi, data["obs"]
+    # Deviation (encoder gradient): by default phi learns from the action term only; the goal
+    # and path terms move w, not phi. Measured on the default data set: when they also train
+    # phi, phi pulls the demos that currently have w = 1 together, which locks in early
+    # mistakes (lay-vs-expert AUROC of r 0.96 instead of 1.00, 28/30 rejected lay instead of
+    # 30/30 with seed 0) and squeezes z of good demos into a near-singular cloud (condition
+    # number of a subtask's covariance 1e7-1e14 instead of ~1e4).
+    path_rows = torch.cat([lo.reshape(-1), hi.reshape(-1)])
+    if args.encoder_grad == "all":   # one batch, gradients through every latent
+        z_all = phi(bed.embedder.to_tensors(obs, torch.cat([rows, path_rows]).numpy()))
+        z_bc, z_lh = z_all[:len(rows)], z_all[len(rows):]
+    else:                            # the path latents need no gradient: embed them without
+        z_bc = phi(bed.embedder.to_tensors(obs, rows.numpy()))
+        with torch.no_grad():
+            z_lh = phi(bed.embedder.to_tensors(obs, path_rows.numpy()))
+    z_lo, z_hi = z_lh.reshape(2, N, -1, args.latent_dim)
+    z_path = (1 - frac) * z_lo + frac * z_hi                       # z_i(tau), (N, T, latent_dim)
+    g = z_path[:, -1]                                              # terminal latents g_i
+    # Deviation (BC term): the mean over a demo's steps, not the sum, estimated on S random
+    # steps per epoch; with the sum, w_i's gradient grows with T_i and a demo's LENGTH alone
+    # would decide its weight (long slow demos out, short incomplete ones in).
+    err = ((bed.head(z_bc) - data["actions_t"][rows]) ** 2).sum(-1)
+    bc = per_demo_mean(err, demo_of_sample, N)
+    w = bed.w
+    t = eq3_terms(w.detach() if warm else w, bc, g, z_path, args.m, args.c, args.h, args.q, args.size_weight)
+    loss = t["action"] + t["goal"] + t["path"] + t["size"]
+    bed.opt.zero_grad()
+    w.grad = None
+    loss.backward()
+    bed.opt.step()
+    if not warm:  # projected gradient step on w: w <- clip(w - eta dL/dw, 0, 1)
+        with torch.no_grad():
+            w -= bed.eta * w.grad
+        project(w)
+    t["L"] = loss
+    return t
+
+
+def train_bed(data, args) -> Bed:
+    N = len(data["names"])
+    ends = data["ends"]
+    starts = demo_starts(ends)
+    gen = torch.Generator().manual_seed(args.seed)
+
+    standardiser = Standardiser.fit({k: data["obs"][k] for k in data["lowdim"]})
+    image_size = int(data["obs"][data["images"][0]].shape[1]) if data["images"] else 84
+    config = dict(lowdim={k: int(np.prod(data["obs"][k].shape[1:])) for k in data["lowdim"]},
+                  images=list(data["images"]), image_size=image_size, latent_dim=args.latent_dim,
+                  group_hidden=32, fusion_hidden=64, delta_keys=list(data["delta_keys"]))
+    phi = Encoder(config)
+    head = ActionHead(args.latent_dim, action_dim=data["actions"].shape[1])
+    embedder = BedEncoder(phi, standardiser)
+    phi.train()
+    opt = torch.optim.Adam(list(phi.parameters()) + list(head.parameters()), lr=args.lr)
+    w = torch.ones(N, requires_grad=True)            # one learnable scalar per demonstration
+    # Deviation (warm-up): for the first --warmup epochs w stays at 1 and only theta trains, so
+    # that the first w steps compare demos under a policy that already fits the majority.
+    # Projected gradient descent on w: w <- clip(w - eta * dL/dw, 0, 1). The step is capped at
+    # eta <= 1/L, L = 2kN the curvature of the size prior along the all-ones direction: a larger
+    # step makes all w_i overshoot together and oscillate.
+    eta = min(args.lr_w, 1.0 / max(1e-12, 2 * args.size_weight * N))
+    bed = Bed(phi, head, embedder, opt, w, eta)
+
+    lo, hi, frac = path_indices(ends, args.path_len)
+    path = torch.from_numpy(lo), torch.from_numpy(hi), torch.from_numpy(frac)[..., None]
+    data = dict(data, actions_t=torch.from_numpy(data["actions"]))
+    lengths = torch.from_numpy(ends - starts)
+    S = args.steps_per_demo
+    demo_of_sample = torch.arange(N).repeat_interleave(S)
+
+    bed.hist_w = np.zeros((args.epochs + 1, N), np.float32)
+    bed.hist_w[0] = w.detach().numpy()
+    bed.hist_terms = np.zeros((args.epochs, 5), np.float64)
+    bed.hist_r = np.zeros((args.epochs, N), np.float32)
+    bar = tqdm(range(args.epochs), desc="BED", unit="epoch")
+    for epoch in bar:
+        # S random steps of every demo for the action term, and every demo's resampled path
+        offs = (torch.rand(N, S, generator=gen) * lengths[:, None]).long()
+        rows = (torch.from_numpy(starts)[:, None] + offs).reshape(-1)
+        t = bed_step(bed, data, rows, demo_of_sample, path, args, warm=epoch < args.warmup)
+        bed.hist_r[epoch] = t["r"].numpy()
+        bed.hist_w[epoch + 1] = w.detach().numpy()
+        bed.hist_terms[epoch] = [float(t[n].detach()) for n in ("action", "goal", "path", "size", "L")]
+        if epoch % 10 == 0 or epoch == args.epochs - 1:
+            bar.set_postfix(action=f"{float(t['action'].detach()):.3f}", goal=f"{float(t['goal'].detach()):.3f}",
+                            path=f"{float(t['path'].detach()):.3f}", size=f"{float(t['size'].detach()):.3f}",
+                            sum_w=f"{float(w.detach().sum()):.1f}")
+    return bed
+
+
+@torch.no_grad()
+def embed_all(phi, embedder, data, batch=2048):
+    """Fix z's standardisation to the statistics of all steps, then z of every step in order."""
+    n = len(data["actions"])
+    phi.eval()
+    u = torch.cat([phi.features(embedder.to_tensors(data["obs"], np.arange(s, min(n, s + batch))))
+                   for s in range(0, n, batch)])
+    phi.set_latent_stats(u)
+    return phi.norm(u).numpy().astype(np.float32)
+
+
+# ----------------------------------------------------------------------------
+# the data: every step of every demo, concatenated (demo i is rows starts[i]:ends[i])
+# ----------------------------------------------------------------------------
+def choose_obs_keys(path, mode):
+    available = obs_keys_of(path)
+    lowdim = [k for k in LOWDIM_KEYS if k in available]
+    images = [k for k in IMAGE_KEYS if k in available] if mode == "auto" else []
+    if not lowdim and not images:
+        raise UserError(f"{path}: obs has none of {LOWDIM_KEYS + IMAGE_KEYS}; available: {available}")
+    return lowdim, images
 
 
 def load_dataset(path, mode, delta_keys=None):
@@ -143,7 +287,7 @@ def path_indices(ends, T):
     interpolation). tau = 1 is the last step exactly, so g_i = z_i(1).
     Returns lo, hi (N, T) int64 global row indices and frac (N, T) float32.
     """
-    starts = np.concatenate([[0], ends[:-1]])
+    starts = demo_starts(ends)
     L = ends - starts
     p = np.linspace(0.0, 1.0, T)[None, :] * (L[:, None] - 1)
     lo = np.floor(p).astype(np.int64)
@@ -153,162 +297,8 @@ def path_indices(ends, T):
 
 
 # ----------------------------------------------------------------------------
-# Eq. (3), term by term
+# the stage
 # ----------------------------------------------------------------------------
-def weighted_mean(w, x):
-    """sum_i w_i x_i / sum_i w_i (uniform if every w is 0)."""
-    w = w if float(w.sum()) > 0 else torch.ones_like(w)
-    return (w.reshape(-1, *[1] * (x.dim() - 1)) * x).sum(0) / w.sum()
-
-
-def eq3_terms(w, bc, g, z, m, c, h, q, k):
-    """The four terms of Eq. (3).
-
-    w  (N,)       demo weights
-    bc (N,)       per-demo action error: the mean over demo i's steps of ||pi_hat_theta(s) - a||^2
-    g  (N, d)     terminal latents g_i
-    z  (N, T, d)  latent paths z_i resampled to the common length T
-    Returns a dict of scalar tensors: action, goal, path, size (their sum is L), and G, Z.
-
-    Deviation (G and Z): the appendix with their exact form is missing. Here they are the
-    w-weighted means recomputed at every step from the current latents and weights and held
-    fixed within the step (stop-gradient), like the centroid step of k-means: the gradient
-    moves w_i and z_i towards consistency, never the target itself.
-    Deviation (norms): ||Z - z_i|| is the Frobenius norm of the T x d difference divided by
-    sqrt(T), the root-mean-square per-step distance, so its scale does not depend on T.
-    """
-    N, T = z.shape[0], z.shape[1]
-    G = weighted_mean(w.detach(), g.detach())          # nominal goal, (d,)
-    Z = weighted_mean(w.detach(), z.detach())          # nominal latent path, (T, d)
-    # Eq. (3)
-    action = c * (1.0 / N) * (w * bc).sum()
-    goal = h * (w * torch.linalg.vector_norm(G - g, dim=-1)).sum()
-    path = q * (w * torch.linalg.vector_norm((Z - z).reshape(N, -1), dim=-1) / math.sqrt(T)).sum()
-    size = k * (m * N - w.sum()) ** 2
-    return dict(action=action, goal=goal, path=path, size=size, G=G, Z=Z)
-
-
-def per_demo_mean(x, demo, N):
-    """Mean of x (B,) over the rows of each demo: (N,)."""
-    s = torch.zeros(N, dtype=x.dtype).index_add_(0, demo, x)
-    n = torch.zeros(N, dtype=x.dtype).index_add_(0, demo, torch.ones_like(x))
-    return s / n.clamp_min(1)
-
-
-def project(w):
-    """The projection of the projected gradient step: clip every w_i to [0, 1]."""
-    with torch.no_grad():
-        w.clamp_(0.0, 1.0)
-    return w
-
-
-# ----------------------------------------------------------------------------
-# training
-# ----------------------------------------------------------------------------
-def train_bed(data, args, log=print):
-    N = len(data["names"])
-    ends = data["ends"]
-    starts = np.concatenate([[0], ends[:-1]])
-    gen = torch.Generator().manual_seed(args.seed)
-
-    normaliser = Normaliser.fit({k: data["obs"][k] for k in data["lowdim"]})
-    image_size = int(data["obs"][data["images"][0]].shape[1]) if data["images"] else 84
-    config = dict(lowdim={k: int(np.prod(data["obs"][k].shape[1:])) for k in data["lowdim"]},
-                  images=list(data["images"]), image_size=image_size, d=args.d,
-                  group_hidden=32, fusion_hidden=64, delta_keys=list(data["delta_keys"]))
-    phi = Encoder(config)
-    head = ActionHead(args.d, action_dim=data["actions"].shape[1])
-    embedder = BedEncoder(phi, normaliser)
-    phi.train()
-    opt = torch.optim.Adam(list(phi.parameters()) + list(head.parameters()), lr=args.lr)
-    w = torch.ones(N, requires_grad=True)            # one learnable scalar per demonstration
-    # Deviation (warm-up): for the first --warmup epochs w stays at 1 and only theta trains, so
-    # that the first w steps compare demos under a policy that already fits the majority.
-    # Projected gradient descent on w: w <- clip(w - eta * dL/dw, 0, 1). The step is capped at
-    # eta <= 1/L, L = 2kN the curvature of the size prior along the all-ones direction: a larger
-    # step makes all w_i overshoot together and oscillate.
-    eta = min(args.lr_w, 1.0 / max(1e-12, 2 * args.k * N))
-
-    lo, hi, frac = path_indices(ends, args.path_len)
-    lo_t, hi_t, frac_t = torch.from_numpy(lo), torch.from_numpy(hi), torch.from_numpy(frac)[..., None]
-    actions = torch.from_numpy(data["actions"])
-    lengths = torch.from_numpy(ends - starts)
-    S = args.steps_per_demo
-    demo_of_sample = torch.arange(N).repeat_interleave(S)
-
-    hist_w = np.zeros((args.epochs + 1, N), np.float32)
-    hist_w[0] = w.detach().numpy()
-    hist_terms = np.zeros((args.epochs, 5), np.float64)  # action, goal, path, size, total
-    hist_r = np.zeros((args.epochs, N), np.float32)
-    bar = tqdm(range(args.epochs), desc="BED", unit="epoch")
-    for epoch in bar:
-        # S random steps of every demo for the action term, and every demo's resampled path
-        offs = (torch.rand(N, S, generator=gen) * lengths[:, None]).long()
-        rows = (torch.from_numpy(starts)[:, None] + offs).reshape(-1)
-        # Deviation (encoder gradient): by default phi learns from the action term only; the goal
-        # and path terms move w, not phi. Measured on the default data set: when they also train
-        # phi, phi pulls the demos that currently have w = 1 together, which locks in early
-        # mistakes (lay-vs-expert AUROC of r 0.96 instead of 1.00, 28/30 rejected lay instead of
-        # 30/30 with seed 0) and squeezes z of good demos into a near-singular cloud (condition
-        # number of a subtask's covariance 1e7-1e14 instead of ~1e4).
-        path_rows = torch.cat([lo_t.reshape(-1), hi_t.reshape(-1)])
-        if args.encoder_grad == "all":   # one batch, gradients through every latent
-            z_all = phi(embedder.to_tensors(data["obs"], torch.cat([rows, path_rows]).numpy()))
-            z_bc, z_lh = z_all[:len(rows)], z_all[len(rows):]
-        else:                            # the path latents need no gradient: embed them without
-            z_bc = phi(embedder.to_tensors(data["obs"], rows.numpy()))
-            with torch.no_grad():
-                z_lh = phi(embedder.to_tensors(data["obs"], path_rows.numpy()))
-        z_lo, z_hi = z_lh.reshape(2, N, -1, args.d)
-        z_path = (1 - frac_t) * z_lo + frac_t * z_hi
-        g = z_path[:, -1]                                              # terminal latents g_i
-        # Deviation (BC term): the mean over a demo's steps, not the sum, estimated on S random
-        # steps per epoch; with the sum, w_i's gradient grows with T_i and a demo's LENGTH alone
-        # would decide its weight (long slow demos out, short incomplete ones in).
-        err = ((head(z_bc) - actions[rows]) ** 2).sum(-1)
-        bc = per_demo_mean(err, demo_of_sample, N)
-        warm = epoch < args.warmup
-        t = eq3_terms(w.detach() if warm else w, bc, g, z_path, args.m, args.c, args.h, args.q, args.k)
-        loss = t["action"] + t["goal"] + t["path"] + t["size"]
-        opt.zero_grad()
-        w.grad = None
-        loss.backward()
-        opt.step()
-        # r_i = dL/dw_i without the size prior: demo i's inconsistency, BED's ranking score
-        r = (args.c / N * bc + args.h * torch.linalg.vector_norm(t["G"] - g, dim=-1)
-             + args.q * torch.linalg.vector_norm((t["Z"] - z_path).reshape(N, -1), dim=-1)
-             / math.sqrt(args.path_len)).detach()
-        if not warm:  # projected gradient step on w
-            with torch.no_grad():
-                w -= eta * w.grad
-            project(w)
-        hist_r[epoch] = r.numpy()
-        hist_w[epoch + 1] = w.detach().numpy()
-        hist_terms[epoch] = [float(t[n].detach()) for n in ("action", "goal", "path", "size")] + [float(loss.detach())]
-        if epoch % 10 == 0 or epoch == args.epochs - 1:
-            bar.set_postfix(action=f"{float(t['action'].detach()):.3f}", goal=f"{float(t['goal'].detach()):.3f}",
-                            path=f"{float(t['path'].detach()):.3f}", size=f"{float(t['size'].detach()):.3f}",
-                            sum_w=f"{float(w.detach().sum()):.1f}")
-    return phi, head, embedder, w.detach().numpy().astype(np.float32), hist_w, hist_terms, hist_r
-
-
-@torch.no_grad()
-def embed_all(phi, embedder, data, batch=2048):
-    """Fix z's standardisation to the statistics of all steps, then z of every step in order."""
-    n = len(data["actions"])
-    phi.eval()
-    u = torch.cat([phi.features(embedder.to_tensors(data["obs"], np.arange(s, min(n, s + batch))))
-                   for s in range(0, n, batch)])
-    phi.set_latent_stats(u)
-    return phi.norm(u).numpy().astype(np.float32)
-
-
-# ----------------------------------------------------------------------------
-# report and figures
-# ----------------------------------------------------------------------------
-OP_COLOURS = {"expert": "tab:blue", "lay": "tab:red", None: "tab:gray"}
-
-
 def report(data, w, w_binary, log=print):
     order = np.argsort(w, kind="stable")
     log("final w, sorted (name, operator, w, ground-truth errors):")
@@ -329,73 +319,51 @@ def report(data, w, w_binary, log=print):
     return metrics
 
 
-def plot_weights(hist_w, hist_r, data, args, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Patch
-
-    N = hist_w.shape[1]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw=dict(width_ratios=[3, 2]))
-    ops = [o if o in OP_COLOURS else None for o in data["operator"]]
-    if args.warmup:
-        a.axvspan(0, args.warmup, color="0.92", zorder=0)
-        a.text(args.warmup / 2, 0.5, "warm-up:\nw held at 1", ha="center", va="center", fontsize=9, color="0.3")
-    for i in range(N):
-        a.plot(hist_w[:, i], color=OP_COLOURS[ops[i]], alpha=0.5, lw=1)
-    for o in dict.fromkeys(ops):
-        a.plot([], [], color=OP_COLOURS[o], label=o or "unknown operator")
-    a.set(xlabel="epoch", ylabel="w_i", title="BED weight w_i of each demonstration during training",
-          ylim=(-0.05, 1.05))
-    a.legend(loc="center right")
-    # why: w_i goes to 0 when its inconsistency r_i = dL/dw_i (size prior aside) exceeds
-    # lambda = 2k(mN - sum w), the pull of the size prior
-    r = hist_r[-20:].mean(0)
-    w = hist_w[-1]
-    lam = 2 * args.k * (args.m * N - w.sum())
-    order = np.argsort(r, kind="stable")
-    b.bar(np.arange(N), r[order], width=0.9, color=[OP_COLOURS[ops[i]] for i in order],
-          hatch=None, edgecolor=["k" if w[i] < 0.5 else "none" for i in order], linewidth=0.6)
-    b.axhline(lam, color="k", ls="--", lw=1)
-    b.text(0, lam, f" lambda = 2k(mN - sum w) = {lam:.2f}", va="bottom", fontsize=8)
-    b.set_yscale("log")
-    b.set(xlabel="demos, sorted by inconsistency", ylabel="r_i  (log)",
-          title="final inconsistency r_i: above lambda -> w_i = 0")
-    handles = [Patch(color=OP_COLOURS[o], label=o or "unknown") for o in dict.fromkeys(ops)]
-    handles.append(Patch(facecolor="white", edgecolor="k", label="rejected (w_binary = 0)"))
-    b.legend(handles=handles, loc="upper left", fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, path)
-
-
-def plot_loss(hist_terms, args, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = [f"action  c={args.c:g}", f"goal  h={args.h:g}", f"path  q={args.q:g}",
-             f"size prior  k={args.k:g}", "total L"]
-    fig, axes = plt.subplots(1, 5, figsize=(16, 3.4))
-    for j, ax in enumerate(axes):
-        ax.plot(hist_terms[:, j], lw=1)
-        if args.warmup:
-            ax.axvline(args.warmup, color="0.5", ls=":", lw=1)
-        ax.set(title=names[j], xlabel="epoch")
-        ax.set_yscale("log")
-    axes[0].set_ylabel("value of the Eq. 3 term (log)")
-    fig.suptitle("BED loss (Eq. 3), term by term (dotted: end of warm-up, w starts to move)")
-    fig.tight_layout()
-    save_figure(fig, path)
+def build_parser():
+    p = argparse.ArgumentParser(
+        description="BED (Eq. 3): learn latents z and a weight w per demonstration (1 good, 0 bad).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
+    p.add_argument("--out", default="data/bed.npz", help="output .npz; the encoder checkpoint goes beside it (.pt)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
+    p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png ('' to skip)")
+    g = p.add_argument_group("Eq. 3")
+    g.add_argument("--c", type=float, default=20.0, help="weight of the action-consistency (BC) term")
+    g.add_argument("--h", type=float, default=1.0, help="weight of the goal-consistency term")
+    g.add_argument("--q", type=float, default=1.0, help="weight of the path-consistency term")
+    g.add_argument("--size-weight", type=float, default=1.0,
+                   help="the paper's k: strength of the size prior (m*N - sum w)^2")
+    g.add_argument("--m", type=float, default=0.6,
+                   help="expected FRACTION of good demos, in (0, 1]; 0.6 ~ the default data set's 40/70")
+    g.add_argument("--latent-dim", type=int, default=32, help="the paper's d: latent dimension of z")
+    g = p.add_argument_group("training")
+    g.add_argument("--epochs", type=int, default=600,
+                   help="passes over the N demos (each: --steps-per-demo sampled steps + the whole resampled path)")
+    g.add_argument("--warmup", type=int, default=100, help="first epochs with w held at 1 (only theta trains)")
+    g.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate of phi and the action head")
+    g.add_argument("--lr-w", type=float, default=0.05, help="step size of the projected gradient step on w (capped at 1/(2 k N), k = --size-weight)")
+    g.add_argument("--path-len", type=int, default=32, help="common length T of the latent paths (Z is T x d)")
+    g.add_argument("--steps-per-demo", type=int, default=16, help="steps sampled per demo per epoch for the BC term")
+    g.add_argument("--encoder-grad", choices=["bc", "all"], default="bc",
+                   help="which Eq. 3 terms train phi: only the action (BC) term, or all of them")
+    g.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads; the networks are small, so 1 is usually fastest")
+    g.add_argument("--obs", choices=["auto", "lowdim"], default="auto",
+                   help="auto: low-dim keys plus every camera in the file; lowdim: ignore cameras")
+    g.add_argument("--delta-keys", nargs="*", default=None, metavar="KEY",
+                   help="low-dim keys whose step-to-step change s_t - s_{t-1} phi also sees; None (the default): "
+                        f"those of {' '.join(DELTA_KEYS)} in the file; the flag with no keys: the paper's "
+                        "states only")
+    return p
 
 
-# ----------------------------------------------------------------------------
 def validate(args):
     if not (0.0 < args.m <= 1.0):
         raise UserError(f"--m {args.m} must be in (0, 1]: it is the expected fraction of good demos")
-    for n in ("c", "h", "q", "k"):
+    for n in ("c", "h", "q", "size_weight"):
         if getattr(args, n) < 0:
-            raise UserError(f"--{n} {getattr(args, n)} must be >= 0")
-    for n in ("d", "epochs", "path_len", "steps_per_demo", "threads"):
+            raise UserError(f"--{n.replace('_', '-')} {getattr(args, n)} must be >= 0")
+    for n in ("latent_dim", "epochs", "path_len", "steps_per_demo", "threads"):
         if getattr(args, n) < (2 if n == "path_len" else 1):
             raise UserError(f"--{n.replace('_', '-')} {getattr(args, n)} is too small")
     if not (0 <= args.warmup < args.epochs):
@@ -420,19 +388,23 @@ def main(args):
     data = load_dataset(args.data, args.obs, args.delta_keys)
     N = len(data["names"])
     print(f"{args.data}: {N} demos, {len(data['actions'])} steps; low-dim {data['lowdim']}, cameras {data['images']}")
-    phi, head, embedder, w, hist_w, hist_terms, hist_r = train_bed(data, args)
+    bed = train_bed(data, args)
+    w = bed.w.detach().numpy().astype(np.float32)
     w_binary = np.round(w).astype(np.int8)
-    z = embed_all(phi, embedder, data)
+    z = embed_all(bed.phi, bed.embedder, data)
     metrics = report(data, w, w_binary)
 
     save_npz(out, demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
              episode_ends=data["ends"].astype(np.int64))
-    save_torch(ckpt, encoder_checkpoint(phi, embedder.normaliser, extra=dict(
-        head=head.state_dict(), args=vars(args), demo_names=list(data["names"]), w=w.tolist())))
+    save_torch(ckpt, encoder_checkpoint(bed.phi, bed.embedder.standardiser, extra=dict(
+        head=bed.head.state_dict(), args=vars(args), demo_names=list(data["names"]), w=w.tolist())))
     written = [f"{out} (z {z.shape})", str(ckpt)]
     if figs:
-        plot_weights(hist_w, hist_r, data, args, figs / "bed_weights.png")
-        plot_loss(hist_terms, args, figs / "bed_loss.png")
+        from gib.figures import plot_bed_loss, plot_bed_weights
+
+        plot_bed_weights(figs / "bed_weights.png", bed.hist_w, bed.hist_r, data["operator"], args.warmup,
+                         args.size_weight, args.m)
+        plot_bed_loss(figs / "bed_loss.png", bed.hist_terms, args.c, args.h, args.q, args.size_weight, args.warmup)
         written += [str(figs / "bed_weights.png"), str(figs / "bed_loss.png")]
     print("wrote " + ", ".join(written))
     return metrics

@@ -1,6 +1,6 @@
 """The BED networks (paper section "BED model and Baselines"): encoder phi and action head.
 
-    phi:  state s -> latent z in R^d
+    phi:  state s -> latent z in R^{latent_dim}           (the paper's R^d)
           one small MLP per low-dim observation group   (paper: an MLP per low-dim input)
           one small CNN + spatial softmax per camera    (paper: a ResNet-18 per camera)
           a fusion MLP over the concatenated features
@@ -8,12 +8,12 @@
     pi_hat_theta: z -> a in R^7, a three-layer MLP      (paper: "a three-layer MLP, action decoder")
 
 `load_bed_encoder("data/bed.pt")` rebuilds phi from the checkpoint written by
-02_bed.py, with its normalisation statistics, so anyone can embed new data:
+02_bed.py, with its standardisation statistics, so anyone can embed new data:
 
     enc = load_bed_encoder("data/bed.pt")
     z = enc.embed(obs)          # obs: {key: (T, ...) array} of ONE demo in time order, as in
                                 # the HDF5 (the step-to-step changes are computed from it);
-                                # z: (T, d) float32
+                                # z: (T, latent_dim) float32
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from gib.io import UserError, require_file
+from gib.io import UserError, demo_starts, require_file
 
 
 def mlp(sizes, final_act=False):
@@ -45,7 +45,7 @@ def with_deltas(obs: dict, keys, ends=None) -> dict:
     rows (gib.io.episode_ends), or None for a single demo.
     """
     out = dict(obs)
-    starts = [0] if ends is None else np.concatenate([[0], np.asarray(ends)[:-1]]).astype(int)
+    starts = [0] if ends is None else demo_starts(ends)
     for k in keys:
         x = np.asarray(obs[k], np.float32)
         dx = np.zeros_like(x)
@@ -93,13 +93,13 @@ class ConvEncoder(nn.Module):
 
 
 class Encoder(nn.Module):
-    """phi: a dict of observation tensors -> z (B, d).
+    """phi: a dict of observation tensors -> z (B, latent_dim).
 
-    config: {"lowdim": {key: dim}, "images": [key, ...], "image_size": int, "d": int,
+    config: {"lowdim": {key: dim}, "images": [key, ...], "image_size": int, "latent_dim": int,
              "group_hidden": int, "fusion_hidden": int, "delta_keys": [key, ...]}
     A "<key>_delta" entry of "lowdim" is the step-to-step change of <key> (`with_deltas`);
     "delta_keys" lists the keys whose changes phi sees (missing in old checkpoints: none).
-    Low-dim inputs are expected already normalised (see `Normaliser`), images as
+    Low-dim inputs are expected already standardised (see `Standardiser`), images as
     (B, H, W, 3) uint8 or float; the encoder scales them to [-0.5, 0.5] itself.
 
     Deviation (architecture): the paper's ResNet-18 per camera is replaced by the small CNN
@@ -115,15 +115,18 @@ class Encoder(nn.Module):
 
     def __init__(self, config):
         super().__init__()
-        self.config = dict(config)
-        gh, fh, d = config["group_hidden"], config["fusion_hidden"], config["d"]
+        config = dict(config)
+        if "latent_dim" not in config and "d" in config:      # checkpoints written before the rename
+            config["latent_dim"] = config.pop("d")
+        self.config = config
+        gh, fh, latent_dim = config["group_hidden"], config["fusion_hidden"], config["latent_dim"]
         self.lowdim_keys = list(config["lowdim"])
         self.image_keys = list(config["images"])
         self.groups = nn.ModuleDict({k: mlp([n, gh, gh], final_act=True) for k, n in config["lowdim"].items()})
         self.cameras = nn.ModuleDict({k: ConvEncoder(config["image_size"], out_dim=gh) for k in self.image_keys})
         n_feat = gh * (len(self.lowdim_keys) + len(self.image_keys))
-        self.fusion = mlp([n_feat, fh, d])
-        self.norm = nn.BatchNorm1d(d, affine=False, momentum=None)  # momentum=None: exact running average
+        self.fusion = mlp([n_feat, fh, latent_dim])
+        self.norm = nn.BatchNorm1d(latent_dim, affine=False, momentum=None)  # momentum=None: exact running average
 
     def features(self, obs):
         """u: the fusion MLP's output, before the standardisation."""
@@ -147,16 +150,17 @@ class Encoder(nn.Module):
 class ActionHead(nn.Module):
     """pi_hat_theta's decoder: z -> predicted action, a three-layer MLP."""
 
-    def __init__(self, d, action_dim=7, hidden=128):
+    def __init__(self, latent_dim, action_dim=7, hidden=128):
         super().__init__()
-        self.net = mlp([d, hidden, hidden, action_dim])
+        self.net = mlp([latent_dim, hidden, hidden, action_dim])
 
     def forward(self, z):
         return self.net(z)
 
 
-class Normaliser:
-    """Per-key mean/std of the low-dim observations (images are scaled inside the encoder)."""
+class Standardiser:
+    """Per-key mean/std of the low-dim observations, x -> (x - mean) / std (images are scaled
+    inside the encoder). Not gib.diffusion's min/max normaliser."""
 
     def __init__(self, stats):
         self.stats = {k: (np.asarray(m, np.float32), np.asarray(s, np.float32)) for k, (m, s) in stats.items()}
@@ -178,18 +182,18 @@ class Normaliser:
 
 
 class BedEncoder:
-    """phi with its normaliser, ready to embed observation dicts (numpy in, numpy out)."""
+    """phi with its input standardiser, ready to embed observation dicts (numpy in, numpy out)."""
 
-    def __init__(self, encoder: Encoder, normaliser: Normaliser):
+    def __init__(self, encoder: Encoder, standardiser: Standardiser):
         self.encoder = encoder.eval()
-        self.normaliser = normaliser
+        self.standardiser = standardiser
         self.delta_keys = list(encoder.config.get("delta_keys", []))
         # the observation keys a caller gives (the "_delta" inputs are derived from them)
         self.keys = [k for k in encoder.lowdim_keys if not k.endswith(DELTA_SUFFIX)] + encoder.image_keys
 
     @property
-    def d(self):
-        return self.encoder.config["d"]
+    def latent_dim(self):
+        return self.encoder.config["latent_dim"]
 
     @staticmethod
     def _require(obs, keys):
@@ -204,7 +208,7 @@ class BedEncoder:
         out = {}
         for k in self.encoder.lowdim_keys:
             x = obs[k] if idx is None else obs[k][idx]
-            out[k] = torch.from_numpy(self.normaliser(k, x))
+            out[k] = torch.from_numpy(self.standardiser(k, x))
         for k in self.encoder.image_keys:
             x = obs[k] if idx is None else obs[k][idx]
             out[k] = torch.from_numpy(np.ascontiguousarray(x))
@@ -212,7 +216,7 @@ class BedEncoder:
 
     @torch.no_grad()
     def embed(self, obs: dict, batch_size=1024, ends=None) -> np.ndarray:
-        """z for every row of obs: (T, d) float32.
+        """z for every row of obs: (T, latent_dim) float32.
 
         obs is one demo in time order (or several, with their episode ends): the step-to-step
         changes phi sees are computed here from consecutive rows."""
@@ -222,12 +226,12 @@ class BedEncoder:
         zs = []
         for s in range(0, T, batch_size):
             zs.append(self.encoder(self.to_tensors(obs, np.arange(s, min(T, s + batch_size)))))
-        return torch.cat(zs).numpy().astype(np.float32) if zs else np.zeros((0, self.d), np.float32)
+        return torch.cat(zs).numpy().astype(np.float32) if zs else np.zeros((0, self.latent_dim), np.float32)
 
 
-def encoder_checkpoint(encoder: Encoder, normaliser: Normaliser, extra=None) -> dict:
-    """What data/bed.pt holds: config, encoder weights, normalisation statistics."""
-    ck = {"config": encoder.config, "encoder": encoder.state_dict(), "normaliser": normaliser.state_dict()}
+def encoder_checkpoint(encoder: Encoder, standardiser: Standardiser, extra=None) -> dict:
+    """What data/bed.pt holds: config, encoder weights, standardisation statistics."""
+    ck = {"config": encoder.config, "encoder": encoder.state_dict(), "standardiser": standardiser.state_dict()}
     ck.update(extra or {})
     return ck
 
@@ -239,6 +243,7 @@ def load_bed_encoder(path="data/bed.pt") -> BedEncoder:
         ck = torch.load(p, map_location="cpu", weights_only=False)
         enc = Encoder(ck["config"])
         enc.load_state_dict(ck["encoder"])
+        stats = ck["standardiser"] if "standardiser" in ck else ck["normaliser"]   # the old name
     except (KeyError, RuntimeError, EOFError) as e:
         raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
-    return BedEncoder(enc, Normaliser(ck["normaliser"]))
+    return BedEncoder(enc, Standardiser(stats))

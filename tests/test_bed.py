@@ -9,7 +9,7 @@ from gib.io import UserError
 
 torch.set_num_threads(1)
 
-FAST = ["--epochs", "250", "--warmup", "50", "--steps-per-demo", "8", "--path-len", "16", "--d", "16"]
+FAST = ["--epochs", "250", "--warmup", "50", "--steps-per-demo", "8", "--path-len", "16", "--latent-dim", "16"]
 
 
 @pytest.fixture
@@ -116,7 +116,7 @@ def planted_h5(tmp_path):
 
 def test_planted_bad_demos_get_w_zero(bed, tmp_path, planted_h5):
     # 8/11 = 0.73 good; k=3 makes the size prior tight (slack lambda/2k of sum w below mN)
-    out, metrics, path = run(bed, tmp_path, planted_h5, "--m", "0.75", "--k", "3")
+    out, metrics, path = run(bed, tmp_path, planted_h5, "--m", "0.75", "--size-weight", "3")
     w = out["w"]
     assert out["w_binary"][:8].tolist() == [1] * 8, w
     assert out["w_binary"][8:].tolist() == [0, 0, 0], w
@@ -195,7 +195,7 @@ def test_image_dataset(bed, tmp_path):
     p = tmp_path / "img.hdf5"
     write_synthetic_demos(p, n_good=3, bad_specs=((1,),), seed=1, images=True)
     out, _, path = run(bed, tmp_path, p, "--epochs", "12", "--warmup", "4", "--steps-per-demo", "4",
-                       "--path-len", "4", "--d", "8")
+                       "--path-len", "4", "--latent-dim", "8")
     assert out["z"].shape == (out["episode_ends"][-1], 8) and np.isfinite(out["z"]).all()
     ck = torch.load(path.with_suffix(".pt"), weights_only=False)
     assert ck["config"]["images"] == ["agentview_image"]
