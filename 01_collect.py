@@ -43,9 +43,8 @@ from tqdm import tqdm
 
 from gib import robot
 from gib.env import DrawerEnv
-from gib.io import IMAGE_KEYS, UserError, atomic_path, check_writable, run_cli, save_figure
+from gib.io import IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_writable, run_cli, signal_bounds
 
-SUBTASKS = list(DrawerEnv.SUBTASK_NAMES)
 # Deviation: the paper's lay users are people with a SpaceMouse whose errors "arose naturally" and
 # are not catalogued; here scripted lay users make these six kinds, chosen from what non-expert
 # teleoperation produces, so that every error is labelled per subtask.
@@ -176,7 +175,7 @@ class Demonstrator:
             yield self.action(center, None, speed=0.01, shake=0.003)
 
     def done(self, j):
-        return self.env.subtasks_done()[SUBTASKS[j]]
+        return self.env.subtasks_done()[SUBTASK_NAMES[j]]
 
     # ---- the three subtasks ------------------------------------------------
     def script(self):
@@ -186,7 +185,7 @@ class Demonstrator:
             yield from sub()
             if not self.done(j) and not self.gave_up:
                 self.gave_up = True  # a subtask that did not succeed ends the demo
-                self.events.append((self.t, f"{SUBTASKS[j]} failed; demo ends"))
+                self.events.append((self.t, f"{SUBTASK_NAMES[j]} failed; demo ends"))
         # after the last subtask: back off a little so the fingers leave the drawer
         if self.stop_after >= 3 and not self.gave_up:
             pos, _ = self.env.eef_pose()
@@ -376,24 +375,12 @@ class Demonstrator:
 # ----------------------------------------------------------------------------
 # recording
 # ----------------------------------------------------------------------------
-def subtask_bounds(signals, T):
-    """[start, end) of each subtask from the first rise of its signal (MimicGen's convention)."""
-    bounds, start = [], 0
-    for name in SUBTASKS:
-        s = np.asarray(signals[name])
-        hits = np.flatnonzero(s[start:] > 0)
-        end = start + int(hits[0]) + 1 if len(hits) else T
-        bounds.append((start, end))
-        start = min(end, T)
-    return bounds
-
-
 def record(env: DrawerEnv, demo: Demonstrator, seed: int):
     """Run one demonstrator episode; return arrays in the HDF5 layout, or None if nothing was done."""
     obs = env.reset(seed=seed)
     rows = {k: [] for k in ("actions", "states", "rewards", "dones")}
     obs_rows = {k: [] for k in obs}
-    sig_rows = {k: [] for k in SUBTASKS}
+    sig_rows = {k: [] for k in SUBTASK_NAMES}
     info = {"success": False}
     for action in demo.script():
         for k, v in obs.items():
@@ -421,9 +408,9 @@ def record(env: DrawerEnv, demo: Demonstrator, seed: int):
 def label(rec, demo: Demonstrator):
     """gt_subtask_good and gt_errors from what was injected and what the predicates saw."""
     good, errs = [], []
-    bounds = subtask_bounds(rec["signals"], rec["T"])
+    bounds = signal_bounds(rec["signals"], SUBTASK_NAMES, rec["T"])   # MimicGen's convention, as 03 --source env
     attempted_until = rec["T"]
-    for j, name in enumerate(SUBTASKS):
+    for j, name in enumerate(SUBTASK_NAMES):
         start, end = bounds[j]
         reached = bool(np.any(rec["signals"][name][start:end]))
         if j >= demo.stop_after or start >= attempted_until or (start >= rec["T"] - 1 and not reached):
@@ -470,7 +457,7 @@ def lay_plan(n_lay, rng):
 
 
 # ----------------------------------------------------------------------------
-# writing and figures
+# writing
 # ----------------------------------------------------------------------------
 def write_hdf5(path, demos, env_args):
     import h5py
@@ -480,7 +467,7 @@ def write_hdf5(path, demos, env_args):
             data = f.create_group("data")
             data.attrs["total"] = int(sum(d["T"] for d in demos))
             data.attrs["env_args"] = json.dumps(env_args)
-            data.attrs["subtask_names"] = json.dumps(SUBTASKS)
+            data.attrs["subtask_names"] = json.dumps(SUBTASK_NAMES)
             for i, d in enumerate(demos):
                 g = data.create_group(f"demo_{i}")
                 g.attrs["num_samples"] = int(d["T"])
@@ -505,129 +492,19 @@ def write_hdf5(path, demos, env_args):
                                                    if d["operator"] == "lay"], dtype="S"))
 
 
-def plot_paths(demos, path):
-    """End-effector paths: expert (grey) against lay users (good subtasks blue, bad ones red)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(17, 5.6))
-    markers = dict(zip(ERROR_NAMES, "oXsP^D*"))
-    n_exp = sum(d["operator"] == "expert" for d in demos)
-    n_lay = len(demos) - n_exp
-
-    def draw_scene(ax):
-        cy, hw = robot.CAB_Y, robot.DRAWER_WID / 2 + 0.02
-        ax.add_patch(plt.Rectangle((cy - hw, robot.CAB_FRONT_X), 2 * hw, robot.DRAWER_LEN + 0.05, fill=False,
-                                   ec="saddlebrown", lw=1.5, label="cabinet"))
-        op = np.mean(DrawerEnv.DRAWER_OPEN0)
-        ax.add_patch(plt.Rectangle((cy - robot.DRAWER_WID / 2, robot.CAB_FRONT_X - op), robot.DRAWER_WID, op,
-                                   fill=True, fc="burlywood", alpha=0.35, ec="peru", label="open drawer"))
-        ax.add_patch(plt.Rectangle((DrawerEnv.OBJ_Y[0], DrawerEnv.OBJ_X[0]), np.ptp(DrawerEnv.OBJ_Y),
-                                   np.ptp(DrawerEnv.OBJ_X), fill=False, ec="green", ls="--", lw=1.2,
-                                   label="broccoli start region"))
-        ax.set_xlabel("y (m)")
-        ax.set_ylabel("x (m, away from the robot)")
-        ax.set_xlim(0.25, -0.36)
-        ax.set_ylim(0.3, 0.86)
-        ax.set_aspect("equal")
-
-    for d in demos:
-        p = d["obs"]["robot0_eef_pos"]
-        for j, (a, b) in enumerate(subtask_bounds(d["signals"], d["T"])):
-            if a >= b:
-                continue
-            seg = p[a:min(b + 1, d["T"])]
-            if d["operator"] == "expert":
-                axes[0].plot(seg[:, 1], seg[:, 0], color="0.45", lw=0.7, alpha=0.6)
-                axes[2].plot(seg[:, 1], seg[:, 2], color="0.6", lw=0.7, alpha=0.5, zorder=1)
-            else:
-                bad = d["good"][j] == 0
-                kw = dict(color="tab:red" if bad else "tab:blue", lw=1.2 if bad else 0.8, alpha=0.85 if bad else 0.6,
-                          zorder=3 if bad else 2)
-                axes[1].plot(seg[:, 1], seg[:, 0], **kw)
-                if bad:
-                    axes[2].plot(seg[:, 1], seg[:, 2], **kw)
-        if d["operator"] == "lay":
-            for t, e in d["events"]:
-                if e in markers:
-                    q = p[min(t, d["T"] - 1)]
-                    axes[1].scatter(q[1], q[0], marker=markers[e], s=55, c="k", zorder=5)
-    draw_scene(axes[0])
-    axes[0].set_title(f"Expert: {n_exp} demos")
-    draw_scene(axes[1])
-    axes[1].set_title(f"Lay users: {n_lay} demos (blue good subtask, red bad)")
-    for e, mk in markers.items():
-        axes[1].scatter([], [], marker=mk, c="k", label=e)
-    axes[0].legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=3)
-    axes[1].legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=3,
-                   title="where each error happens", title_fontsize=8)
-    ax = axes[2]
-    ax.set_xlim(0.25, -0.36)
-    ax.axhline(0, color="k", lw=0.8)
-    ax.axvspan(robot.CAB_Y - robot.DRAWER_WID / 2, robot.CAB_Y + robot.DRAWER_WID / 2, color="burlywood", alpha=0.3,
-               label="drawer")
-    ax.plot([], [], color="0.6", label="expert")
-    ax.plot([], [], color="tab:red", label="lay, bad subtasks")
-    ax.set_xlabel("y (m)  (broccoli on the left, drawer on the right)")
-    ax.set_ylabel("z (m, hand height)")
-    ax.set_title("Seen from the robot: hand height along the way")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=3)
-    fig.suptitle("01_collect: end-effector paths, one line per subtask; ground-truth bad subtasks in red")
-    save_figure(fig, path)
-
-
-def plot_frames(env, demo, path, n=10):
-    """A filmstrip of one lay demo, replayed from its `states`: each frame names its subtask and label."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    T = demo["T"]
-    bounds = subtask_bounds(demo["signals"], T)
-    # frames: the start, just after each error, each subtask's end, the last step; then fill the gaps
-    err = [(t, e) for t, e in demo["events"] if e in ERROR_NAMES]
-    must = {0, T - 1} | {min(T - 1, t + 1) for t, _ in err} | {min(T - 1, t + 10) for t, _ in err}
-    must |= {min(b, T) - 1 for _, b in bounds}
-    idx = sorted(must)[:n]
-    while len(idx) < n and len(idx) < T:
-        g = int(np.argmax(np.diff(idx)))
-        idx.insert(g + 1, (idx[g] + idx[g + 1]) // 2)
-    rows = 2
-    cols = int(np.ceil(len(idx) / rows))
-    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 3.1 * rows))
-    near = {min(T - 1, t + 1): e for t, e in err}
-    for ax, t in zip(axes.flat, idx):
-        env.set_state(demo["states"][t])
-        ax.imshow(env.render("agentview", 200))
-        j = next((j for j, (a, b) in enumerate(bounds) if a <= t < b), 2)
-        g = int(demo["good"][j])
-        tag = {1: "good", 0: "BAD (" + demo["errors"][j] + ")", -1: "never attempted"}[g]
-        title = f"t={t}: {SUBTASKS[j]}, {tag}"
-        if t in near:
-            title += f"\n<- {near[t]} happens here"
-        ax.set_title(title, fontsize=8, color="tab:red" if g == 0 else "k")
-        ax.axis("off")
-    for ax in list(axes.flat)[len(idx):]:
-        ax.axis("off")
-    ev = "; ".join(f"t={t} {e}" for t, e in demo["events"])
-    fig.suptitle(f"One lay demonstration, replayed from its recorded states (agentview camera)\n"
-                 f"labels {list(int(x) for x in demo['good'])} (1 good, 0 bad, -1 never attempted); "
-                 f"events: {ev}", fontsize=9)
-    save_figure(fig, path)
-
-
 # ----------------------------------------------------------------------------
 # the stage
 # ----------------------------------------------------------------------------
 def build_parser():
     p = argparse.ArgumentParser(
         description="Stage 01: collect expert and simulated lay-user demonstrations of the drawer task "
-                    "into a robomimic-layout HDF5 (data/demos.hdf5).")
+                    "into a robomimic-layout HDF5 (data/demos.hdf5).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--n-expert", type=int, default=40, help="number of expert demos (successful ones kept)")
     p.add_argument("--n-lay", type=int, default=30, help="number of lay-user demos (each with >= 1 bad subtask)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
-    p.add_argument("--obs", default="lowdim", help="'lowdim' or 'image' (adds two 84x84 camera streams)")
+    p.add_argument("--obs", default="lowdim", choices=["lowdim", "image"],
+                   help="low-dim observations only, or also two camera streams (--image-size)")
     p.add_argument("--out", default="data/demos.hdf5", help="output HDF5 file")
     p.add_argument("--figures", default="figures", help="folder for collect_paths.png and collect_frames.png "
                                                         "('' to skip figures)")
@@ -640,8 +517,6 @@ def main(args):
         raise UserError(f"--n-expert {args.n_expert} / --n-lay {args.n_lay}: counts must be >= 0")
     if args.n_expert + args.n_lay == 0:
         raise UserError("--n-expert and --n-lay are both 0: nothing to collect")
-    if args.obs not in ("lowdim", "image"):
-        raise UserError(f"--obs {args.obs!r} is unknown: use 'lowdim' or 'image'")
     if args.image_size < 16:
         raise UserError(f"--image-size {args.image_size} is too small: use >= 16 (the paper uses 84)")
     check_writable(args.out)
@@ -703,13 +578,15 @@ def main(args):
         for k, v in sorted(kinds.items()):
             print(f"    {k:16s} {v}")
     if args.figures:
-        plot_paths(demos, os.path.join(args.figures, "collect_paths.png"))
+        from gib.figures import plot_collect_frames, plot_collect_paths
+
+        plot_collect_paths(demos, os.path.join(args.figures, "collect_paths.png"), ERROR_NAMES)
         print(f"wrote {os.path.join(args.figures, 'collect_paths.png')}")
         # show a lay demo with two errors if there is one (else any lay demo)
         shown = max(lay, key=lambda d: (int((d["good"] == 0).sum()), d["success"]), default=None)
         if shown is not None:
             try:
-                plot_frames(env, shown, os.path.join(args.figures, "collect_frames.png"))
+                plot_collect_frames(env, shown, os.path.join(args.figures, "collect_frames.png"), ERROR_NAMES)
                 print(f"wrote {os.path.join(args.figures, 'collect_frames.png')}")
             except Exception as e:  # no OpenGL: the dataset is still complete
                 print(f"skipped collect_frames.png: rendering failed ({e.__class__.__name__}: {e})")

@@ -66,6 +66,9 @@ def test_w_gradient_is_inconsistency_minus_size_pull(bed):
             + q * np.linalg.norm((Z - z.numpy()).reshape(N, -1), axis=1) / np.sqrt(T)
             - 2 * k * (m * N - wn.sum()))
     np.testing.assert_allclose(w.grad.numpy(), want, rtol=1e-6)
+    # r, BED's ranking score, is the same gradient without the size prior's pull
+    np.testing.assert_allclose(t["r"].numpy(), want + 2 * k * (m * N - wn.sum()), rtol=1e-6)
+    assert not t["r"].requires_grad
 
 
 def test_path_resampling_is_linear_interpolation(bed):
@@ -151,6 +154,14 @@ def test_artifact_contract_and_encoder_reload(bed, tmp_path, synth_h5):
     enc = load_bed_encoder(path.with_suffix(".pt"))
     e = out["episode_ends"]
     np.testing.assert_allclose(enc.embed(D["demos"][3]["obs"]), out["z"][e[2]:e[3]], atol=1e-5)
+    # a checkpoint written before the renames ("d", "normaliser") still loads, to the same phi
+    ck = torch.load(path.with_suffix(".pt"), weights_only=False)
+    ck["config"]["d"] = ck["config"].pop("latent_dim")
+    ck["normaliser"] = ck.pop("standardiser")
+    torch.save(ck, tmp_path / "old.pt")
+    old = load_bed_encoder(tmp_path / "old.pt")
+    assert old.latent_dim == 16
+    np.testing.assert_array_equal(old.embed(D["demos"][3]["obs"]), enc.embed(D["demos"][3]["obs"]))
 
 
 def test_with_deltas_by_hand():

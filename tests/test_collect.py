@@ -268,7 +268,6 @@ def test_image_observations(c, tmp_path):
     (["--n-expert", "-1"], "counts must be >= 0"),
     (["--n-lay", "-3"], "counts must be >= 0"),
     (["--n-expert", "0", "--n-lay", "0"], "nothing to collect"),
-    (["--obs", "depth"], "--obs 'depth' is unknown"),
 ])
 def test_bad_arguments(c, tmp_path, argv, msg):
     out = tmp_path / "demos.hdf5"
@@ -276,6 +275,13 @@ def test_bad_arguments(c, tmp_path, argv, msg):
     with pytest.raises(UserError, match=msg.replace("(", r"\(")):
         c.main(c.build_parser().parse_args(argv + ["--out", str(out), "--figures", ""]))
     assert out.read_bytes() == b"previous"  # nothing already written is lost
+
+
+def test_obs_choices_are_checked_by_argparse(c, capsys):
+    with pytest.raises(SystemExit) as e:
+        c.build_parser().parse_args(["--obs", "depth"])
+    assert e.value.code == 2 and "invalid choice: 'depth'" in capsys.readouterr().err
+    assert "(default: lowdim)" in " ".join(c.build_parser().format_help().split())
 
 
 def test_unwritable_out(c, tmp_path):

@@ -83,6 +83,32 @@ def test_episode_ends():
     assert io.episode_ends([3, 0, 2]).tolist() == [3, 3, 5]
 
 
+def test_demo_starts_and_subtask_rows():
+    ends = io.episode_ends([3, 0, 2])
+    starts = io.demo_starts(ends)
+    assert starts.tolist() == [0, 3, 3] and starts.dtype == np.int64
+    rows = np.arange(5)
+    B = np.array([[[0, 1], [1, 3]], [[0, 0], [0, 0]], [[0, 2], [2, 2]]])      # (N=3, k=2, 2)
+    assert [rows[io.subtask_rows(starts, B, i, j)].tolist() for i in range(3) for j in range(2)] == \
+        [[0], [1, 2], [], [], [3, 4], []]
+
+
+def test_signal_bounds_tile_and_match_the_first_rise():
+    names = io.SUBTASK_NAMES
+    T = 20
+    rng = np.random.default_rng(0)
+    for _ in range(50):                       # against a direct reading of the rule, on random signals
+        sig = {n: (rng.random(T) < 0.1).astype(int) for n in names}
+        b = io.signal_bounds(sig, names, T)
+        assert b[0, 0] == 0 and b[-1, 1] == T and np.all(b[1:, 0] == b[:-1, 1])
+        start = 0
+        for j, n in enumerate(names[:-1]):
+            hit = [t for t in range(start, T) if sig[n][t]]
+            end = hit[0] + 1 if hit else T
+            assert b[j].tolist() == [min(start, T), end if start < T else T]
+            start = end
+
+
 def test_atomic_write_has_umask_permissions(tmp_path):
     p = io.save_npz(tmp_path / "b.npz", x=np.zeros(1))
     assert (p.stat().st_mode & 0o777) == (0o666 & ~io._UMASK)
