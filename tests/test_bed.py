@@ -9,7 +9,7 @@ from gib.io import UserError
 
 torch.set_num_threads(1)
 
-FAST = ["--epochs", "250", "--warmup", "50", "--steps-per-demo", "8", "--path-len", "16", "--d", "16"]
+FAST = ["--epochs", "250", "--warmup", "50", "--steps-per-demo", "8", "--path-len", "16", "--latent-dim", "16"]
 
 
 @pytest.fixture
@@ -66,6 +66,9 @@ def test_w_gradient_is_inconsistency_minus_size_pull(bed):
             + q * np.linalg.norm((Z - z.numpy()).reshape(N, -1), axis=1) / np.sqrt(T)
             - 2 * k * (m * N - wn.sum()))
     np.testing.assert_allclose(w.grad.numpy(), want, rtol=1e-6)
+    # r, BED's ranking score, is the same gradient without the size prior's pull
+    np.testing.assert_allclose(t["r"].numpy(), want + 2 * k * (m * N - wn.sum()), rtol=1e-6)
+    assert not t["r"].requires_grad
 
 
 def test_path_resampling_is_linear_interpolation(bed):
@@ -116,7 +119,7 @@ def planted_h5(tmp_path):
 
 def test_planted_bad_demos_get_w_zero(bed, tmp_path, planted_h5):
     # 8/11 = 0.73 good; k=3 makes the size prior tight (slack lambda/2k of sum w below mN)
-    out, metrics, path = run(bed, tmp_path, planted_h5, "--m", "0.75", "--k", "3")
+    out, metrics, path = run(bed, tmp_path, planted_h5, "--m", "0.75", "--size-weight", "3")
     w = out["w"]
     assert out["w_binary"][:8].tolist() == [1] * 8, w
     assert out["w_binary"][8:].tolist() == [0, 0, 0], w
@@ -151,6 +154,14 @@ def test_artifact_contract_and_encoder_reload(bed, tmp_path, synth_h5):
     enc = load_bed_encoder(path.with_suffix(".pt"))
     e = out["episode_ends"]
     np.testing.assert_allclose(enc.embed(D["demos"][3]["obs"]), out["z"][e[2]:e[3]], atol=1e-5)
+    # a checkpoint written before the renames ("d", "normaliser") still loads, to the same phi
+    ck = torch.load(path.with_suffix(".pt"), weights_only=False)
+    ck["config"]["d"] = ck["config"].pop("latent_dim")
+    ck["normaliser"] = ck.pop("standardiser")
+    torch.save(ck, tmp_path / "old.pt")
+    old = load_bed_encoder(tmp_path / "old.pt")
+    assert old.latent_dim == 16
+    np.testing.assert_array_equal(old.embed(D["demos"][3]["obs"]), enc.embed(D["demos"][3]["obs"]))
 
 
 def test_with_deltas_by_hand():
@@ -195,7 +206,7 @@ def test_image_dataset(bed, tmp_path):
     p = tmp_path / "img.hdf5"
     write_synthetic_demos(p, n_good=3, bad_specs=((1,),), seed=1, images=True)
     out, _, path = run(bed, tmp_path, p, "--epochs", "12", "--warmup", "4", "--steps-per-demo", "4",
-                       "--path-len", "4", "--d", "8")
+                       "--path-len", "4", "--latent-dim", "8")
     assert out["z"].shape == (out["episode_ends"][-1], 8) and np.isfinite(out["z"]).all()
     ck = torch.load(path.with_suffix(".pt"), weights_only=False)
     assert ck["config"]["images"] == ["agentview_image"]
