@@ -32,7 +32,7 @@ import torch
 from tqdm import tqdm
 
 from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
-from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_writable, load_demos, load_npz, run_cli,
+from gib.io import (LOWDIM_KEYS, UserError, demo_starts, check_demo_names, check_writable, load_demos, load_npz, run_cli,
                     save_torch, seed_everything)
 
 DEFAULT_STEPS = 3000
@@ -101,7 +101,7 @@ def window_indices(ends, To: int, Tp: int):
     with the oldest observed step). Rows outside [s, e) repeat the edge row.
     Returns state_rows (M,), obs_rows (M, To), act_rows (M, Tp).
     """
-    starts = np.concatenate([[0], ends[:-1]])
+    starts = demo_starts(ends)
     state, obs, act = [], [], []
     for s, e in zip(starts, ends):
         t = np.arange(s, e)

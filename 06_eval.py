@@ -40,10 +40,10 @@ import torch
 from tqdm import tqdm
 
 from gib.diffusion import flat_obs
-from gib.io import UserError, atomic_path, check_writable, require_file, run_cli, save_figure, save_json
+from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
+from gib.io import SUBTASK_NAMES, UserError, atomic_path, check_writable, require_file, run_cli, save_json
 
 EVAL_SEED_BASE = 10_000
-SUBTASK_NAMES = ("pick", "place", "close")  # the env's, when a checkpoint or result lacks them
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
 METHOD_LABEL = {"all": "All data", "oracle": "Oracle masked", "oracle_subtask": "Oracle (subtask) masked",
                 "bed": "BED masked", "deminf": "DemInf masked", "lof": "LOF masked", "gib": "GiB masked"}
@@ -190,10 +190,6 @@ def eval_seeds(n, used) -> list:
     return seeds
 
 
-def collection_seeds(meta) -> set:
-    return set(int(s) for s in meta.get("collection_seeds", []))
-
-
 def evaluate(args):
     from gib.diffusion import load_policy, resolve_device
 
@@ -222,7 +218,7 @@ def evaluate(args):
         check_writable(args.video)
     max_steps = args.max_steps if args.max_steps is not None else int(meta.get("step_limit", 400))
     # evaluation seeds: disjoint from the seeds of the collected demonstrations
-    seeds = eval_seeds(args.episodes, collection_seeds(meta))
+    seeds = eval_seeds(args.episodes, {int(s) for s in meta.get("collection_seeds", [])})
     frames = [] if args.video else None
     t0 = time.time()
     sub, full, steps, _ = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
@@ -352,54 +348,9 @@ def summarize(args):
             "holds 0 ranks neither method above the other.\n\n" + table_markdown(agg, names))
     with atomic_path(table_path) as tmp:
         tmp.write_text(text)
-    plot_success(agg, names, args.figure, eps)
+    plot_success(agg, names, args.figure, eps, METHOD_LABEL, paired_difference)
     print(text, end="")
     print(f"wrote {table_path} and {args.figure}")
-
-
-def plot_success(agg, names, path, eps, ref="gib"):
-    plt = pyplot()
-
-    cols = [n.capitalize() for n in names] + ["Full task"]
-    methods = list(agg)
-    others = [m for m in methods if m != ref and paired_difference(agg, ref, m) is not None]
-    fig, axes = plt.subplots(1, 2 if others else 1, figsize=(1.6 + 1.5 * len(methods) + (4 if others else 0), 4.4),
-                             gridspec_kw=dict(width_ratios=[1.6 + 1.5 * len(methods), 4]) if others else None)
-    ax = axes[0] if others else axes
-    width = 0.8 / len(cols)
-    colors = plt.cm.Blues(np.linspace(0.35, 0.75, len(cols) - 1)).tolist() + ["#d62728"]
-    for c, (col, color) in enumerate(zip(cols, colors)):
-        x = np.arange(len(methods)) + (c - (len(cols) - 1) / 2) * width
-        v = [agg[m]["values"][:, c] for m in methods]
-        mean = [a.mean() for a in v]
-        err = [a.std(ddof=1) if len(a) > 1 else 0.0 for a in v]
-        ax.bar(x, mean, width, yerr=err, capsize=2, color=color, label=col, edgecolor="k", linewidth=0.4)
-        for xi, a in zip(x, v):  # each seed as a dot
-            ax.plot(np.full(len(a), xi), a, "k.", ms=3)
-    ax.set_xticks(np.arange(len(methods)))
-    ax.set_xticklabels([f"{METHOD_LABEL.get(m, m)}\n({len(agg[m]['seeds'])} seed{'s' if len(agg[m]['seeds']) > 1 else ''})"
-                        for m in methods], fontsize=8)
-    ax.set_ylim(0, 1.2)
-    ax.set_yticks(np.linspace(0, 1, 6))
-    ax.set_ylabel("success rate (bars: mean ± std over seeds; dots: seeds)")
-    ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)")
-    ax.legend(ncol=len(cols), fontsize=8, loc="upper left")
-    ax.grid(axis="y", alpha=0.3)
-    if others:
-        ax2 = axes[1]
-        for y, m in enumerate(others):
-            d, lo, hi = paired_difference(agg, ref, m)
-            color = "#2ca02c" if lo > 0 else ("#d62728" if hi < 0 else "0.4")
-            ax2.errorbar([d], [y], xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=4)
-        ax2.axvline(0, color="k", lw=0.8)
-        ax2.set_yticks(range(len(others)))
-        ax2.set_yticklabels([METHOD_LABEL.get(m, m) for m in others], fontsize=8)
-        ax2.invert_yaxis()
-        ax2.set_xlabel(f"{METHOD_LABEL.get(ref, ref)} − method, full task\n(paired, 95% bootstrap CI)")
-        ax2.set_title("difference (green: GiB higher, red: lower, grey: no call)", fontsize=9)
-        ax2.grid(axis="x", alpha=0.3)
-    fig.tight_layout()
-    save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------
@@ -443,46 +394,13 @@ def learning_curve(args):
         plateau[(den, m)] = min(p["steps"] for p in pts if p["lo"] <= best["mean"] <= p["hi"])
     chosen = max(v for (den, _), v in plateau.items() if den == default)
 
-    plt = pyplot()
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    colors = {"oracle": "#1f77b4", "all": "#ff7f0e"}
-    for (den, m), pts in curves.items():
-        x = np.array([p["steps"] for p in pts])
-        y = np.array([p["mean"] for p in pts])
-        err = np.array([[p["mean"] - p["lo"] for p in pts], [p["hi"] - p["mean"] for p in pts]])
-        ls = "-" if den == default else "--"
-        ax.errorbar(x, y, yerr=err, ls=ls, marker="o", capsize=3, color=colors.get(m),
-                    label=f"{METHOD_LABEL.get(m, m)}, {den} denoiser")
-        for p in pts:
-            ax.plot(np.full(len(p["per_seed"]), p["steps"]), p["per_seed"], ".", color=colors.get(m, "k"), ms=3, alpha=0.6)
-    ax.axvline(chosen, color="gray", ls=":", lw=1.2)
-    ax.text(chosen, 0.02, f" default budget\n {chosen} steps", fontsize=8, color="gray")
-    ax.set_xscale("log")
-    ax.set_xlabel("training budget (gradient steps)")
-    ax.set_ylabel("full-task success")
-    eps = sorted({p["episodes"] for pts in curves.values() for p in pts})
-    ax.set_title(f"Learning curve (mean and 95% CI over seeds and {'/'.join(map(str, eps))} episodes; dots: seeds)",
-                 fontsize=9)
-    ax.set_ylim(0, 1.05)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    save_figure(fig, out)
+    plot_learning_curve(curves, default, chosen, out, METHOD_LABEL)
     for (den, m), pts in curves.items():
         print(f"{den:5s} {m:8s} " + "  ".join(f"{p['steps']}: {p['mean']:.2f} [{p['lo']:.2f}, {p['hi']:.2f}]"
                                              for p in pts) + f"  -> plateau from {plateau[(den, m)]}")
     print(f"smallest budget on the plateau of every {default} curve: {chosen} steps")
     print(f"wrote {out}")
     return dict(curves={f"{k[0]}/{k[1]}": v for k, v in curves.items()}, chosen=chosen)
-
-
-def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 RHO_FILE = re.compile(r"eval_gib_rho(\d+)_s(\d+)\.json$")
@@ -505,26 +423,7 @@ def rho_sweep(args):
     full = [np.array([r["full_task_success"] for r in by[x]]) for x in rhos]
     sub = [np.array([r["subtask_success"] for r in by[x]]) for x in rhos]
 
-    plt = pyplot()
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for j, n in enumerate(names):
-        ax.plot(rhos, [s[:, j].mean() for s in sub], "--", marker=".", alpha=0.6, label=f"{n} (in order)")
-    mean = np.array([a.mean() for a in full])
-    err = np.array([a.std(ddof=1) if len(a) > 1 else 0.0 for a in full])
-    ax.errorbar(rhos, mean, yerr=err, color="#d62728", marker="o", lw=2, capsize=3, label="full task")
-    for x, a in zip(rhos, full):
-        ax.plot(np.full(len(a), x), a, "k.", ms=4)
-    best = rhos[int(np.argmax(mean))]
-    ax.axvline(best, color="gray", ls=":", lw=1)
-    ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")
-    ax.set_ylabel("success rate")
-    nseeds = sorted({len(a) for a in full})
-    ax.set_title(rf"GiB: success against $\rho$ (best $\rho$={best}; {'/'.join(map(str, nseeds))} seed(s) per point)")
-    ax.set_ylim(0, 1.05)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    save_figure(fig, out)
+    plot_rho_sweep(rhos, full, sub, names, out)
     for x, a in zip(rhos, full):
         print(f"rho {x:3d}: full-task success {a.mean():.2f} over {len(a)} seed(s)")
     print(f"wrote {out}")

@@ -1,4 +1,4 @@
-"""Every figure of stages 01-04, so that each stage script holds only its method.
+"""Every figure of the stages, so that each stage script holds only its method.
 
 One function per figure file; each takes the arrays it draws (no argparse namespaces) and
 writes atomically through gib.io.save_figure. Figure text uses the paper's symbols (k, d,
@@ -8,6 +8,7 @@ beta, rho) even where the code names differ (see README "Notation").
     02_bed.py       plot_bed_weights, plot_bed_loss
     03_segment.py   plot_segments
     04_score.py     plot_scores_ranked, plot_latent_pca, plot_mahalanobis_demo (pick_plot_demos)
+    06_eval.py      plot_success, plot_learning_curve, plot_rho_sweep
 """
 from __future__ import annotations
 
@@ -426,3 +427,107 @@ def pick_plot_demos(spec, names, scores, gt_good, operators):
     if not picks:
         picks.append(int(np.nanargmax(np.nanmean(scores, axis=1))))
     return picks
+
+
+# ----------------------------------------------------------------------------
+# 06: result table, learning curve, rho sweep
+# ----------------------------------------------------------------------------
+def plot_success(agg, names, path, eps, labels, paired_difference, ref="gib"):
+    """06: the Table II analogue as bars (mean ± std over seeds, a dot per seed), and beside it
+    GiB's paired difference to every other mask with its 95% bootstrap interval."""
+    plt = pyplot()
+
+    cols = [n.capitalize() for n in names] + ["Full task"]
+    methods = list(agg)
+    others = [m for m in methods if m != ref and paired_difference(agg, ref, m) is not None]
+    fig, axes = plt.subplots(1, 2 if others else 1, figsize=(1.6 + 1.5 * len(methods) + (4 if others else 0), 4.4),
+                             gridspec_kw=dict(width_ratios=[1.6 + 1.5 * len(methods), 4]) if others else None)
+    ax = axes[0] if others else axes
+    width = 0.8 / len(cols)
+    colors = plt.cm.Blues(np.linspace(0.35, 0.75, len(cols) - 1)).tolist() + ["#d62728"]
+    for c, (col, color) in enumerate(zip(cols, colors)):
+        x = np.arange(len(methods)) + (c - (len(cols) - 1) / 2) * width
+        v = [agg[m]["values"][:, c] for m in methods]
+        mean = [a.mean() for a in v]
+        err = [a.std(ddof=1) if len(a) > 1 else 0.0 for a in v]
+        ax.bar(x, mean, width, yerr=err, capsize=2, color=color, label=col, edgecolor="k", linewidth=0.4)
+        for xi, a in zip(x, v):  # each seed as a dot
+            ax.plot(np.full(len(a), xi), a, "k.", ms=3)
+    ax.set_xticks(np.arange(len(methods)))
+    ax.set_xticklabels([f"{labels.get(m, m)}\n({len(agg[m]['seeds'])} seed{'s' if len(agg[m]['seeds']) > 1 else ''})"
+                        for m in methods], fontsize=8)
+    ax.set_ylim(0, 1.2)
+    ax.set_yticks(np.linspace(0, 1, 6))
+    ax.set_ylabel("success rate (bars: mean ± std over seeds; dots: seeds)")
+    ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)")
+    ax.legend(ncol=len(cols), fontsize=8, loc="upper left")
+    ax.grid(axis="y", alpha=0.3)
+    if others:
+        ax2 = axes[1]
+        for y, m in enumerate(others):
+            d, lo, hi = paired_difference(agg, ref, m)
+            color = "#2ca02c" if lo > 0 else ("#d62728" if hi < 0 else "0.4")
+            ax2.errorbar([d], [y], xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=4)
+        ax2.axvline(0, color="k", lw=0.8)
+        ax2.set_yticks(range(len(others)))
+        ax2.set_yticklabels([labels.get(m, m) for m in others], fontsize=8)
+        ax2.invert_yaxis()
+        ax2.set_xlabel(f"{labels.get(ref, ref)} − method, full task\n(paired, 95% bootstrap CI)")
+        ax2.set_title("difference (green: GiB higher, red: lower, grey: no call)", fontsize=9)
+        ax2.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def plot_learning_curve(curves, default, chosen, out, labels):
+    """06 --learning-curve: full-task success against training steps, one line per (denoiser, mask),
+    mean and 95% interval; the chosen default budget as a dotted line."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    colors = {"oracle": "#1f77b4", "all": "#ff7f0e"}
+    for (den, m), pts in curves.items():
+        x = np.array([p["steps"] for p in pts])
+        y = np.array([p["mean"] for p in pts])
+        err = np.array([[p["mean"] - p["lo"] for p in pts], [p["hi"] - p["mean"] for p in pts]])
+        ls = "-" if den == default else "--"
+        ax.errorbar(x, y, yerr=err, ls=ls, marker="o", capsize=3, color=colors.get(m),
+                    label=f"{labels.get(m, m)}, {den} denoiser")
+        for p in pts:
+            ax.plot(np.full(len(p["per_seed"]), p["steps"]), p["per_seed"], ".", color=colors.get(m, "k"), ms=3, alpha=0.6)
+    ax.axvline(chosen, color="gray", ls=":", lw=1.2)
+    ax.text(chosen, 0.02, f" default budget\n {chosen} steps", fontsize=8, color="gray")
+    ax.set_xscale("log")
+    ax.set_xlabel("training budget (gradient steps)")
+    ax.set_ylabel("full-task success")
+    eps = sorted({p["episodes"] for pts in curves.values() for p in pts})
+    ax.set_title(f"Learning curve (mean and 95% CI over seeds and {'/'.join(map(str, eps))} episodes; dots: seeds)",
+                 fontsize=9)
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    save_figure(fig, out)
+
+
+def plot_rho_sweep(rhos, full, sub, names, out):
+    """06 --rho-sweep (the paper's Fig. 5): full-task success against rho, subtasks dashed."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for j, n in enumerate(names):
+        ax.plot(rhos, [s[:, j].mean() for s in sub], "--", marker=".", alpha=0.6, label=f"{n} (in order)")
+    mean = np.array([a.mean() for a in full])
+    err = np.array([a.std(ddof=1) if len(a) > 1 else 0.0 for a in full])
+    ax.errorbar(rhos, mean, yerr=err, color="#d62728", marker="o", lw=2, capsize=3, label="full task")
+    for x, a in zip(rhos, full):
+        ax.plot(np.full(len(a), x), a, "k.", ms=4)
+    best = rhos[int(np.argmax(mean))]
+    ax.axvline(best, color="gray", ls=":", lw=1)
+    ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")
+    ax.set_ylabel("success rate")
+    nseeds = sorted({len(a) for a in full})
+    ax.set_title(rf"GiB: success against $\rho$ (best $\rho$={best}; {'/'.join(map(str, nseeds))} seed(s) per point)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, out)
