@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -52,17 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="number of gradient steps (the default is the smallest budget on the plateau of "
                         "figures/learning_curve.png)")
     p.add_argument("--batch-size", type=int, default=256)
-    p.add_argument("--lr", type=float, default=1e-3, help="AdamW learning rate (constant after a linear warm-up)")
-    p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps")
+    p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (linear warm-up, then cosine decay to 0)")
+    p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps (at most --steps/10)")
     p.add_argument("--denoiser", choices=["mlp", "unet"], default=DEFAULTS.denoiser,
                    help="eps_theta: residual MLP over the flattened action chunk, or the 1-D conv U-Net")
     p.add_argument("--width", type=int, default=DEFAULTS.width, help="mlp: hidden width")
     p.add_argument("--depth", type=int, default=DEFAULTS.depth, help="mlp: number of residual blocks")
     p.add_argument("--down-dims", type=int, nargs="+", default=list(DEFAULTS.down_dims), help="unet: channel widths")
-    p.add_argument("--snapshots", type=int, nargs="*", default=[],
-                   help="also write the EMA policy after these step counts, as <out stem>_step<N>.pt (a learning "
-                        "curve from one run: with a constant learning rate, the snapshot at N is exactly the "
-                        "policy that --steps N trains)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
     p.add_argument("--threads", type=int, default=2,
                    help="torch CPU threads (results are deterministic for a given --seed and --threads); "
@@ -80,14 +75,6 @@ def check_args(args):
         raise UserError(f"--lr {args.lr} must be a positive number")
     if not args.down_dims or min(args.down_dims) < 1:
         raise UserError(f"--down-dims {args.down_dims} must be positive channel widths")
-    bad = [n for n in args.snapshots if not 1 <= n <= args.steps]
-    if bad:
-        raise UserError(f"--snapshots {bad} must lie in 1..--steps ({args.steps})")
-
-
-def snapshot_path(out, n) -> Path:
-    out = Path(out)
-    return out.with_name(f"{out.stem}_step{n}{out.suffix}")
 
 
 # ----------------------------------------------------------------------------
@@ -146,8 +133,6 @@ def load_training_data(args):
 def main(args):
     check_args(args)
     check_writable(args.out)
-    for n in args.snapshots:
-        check_writable(snapshot_path(args.out, n))
     seed_everything(args.seed)
     torch.set_num_threads(max(1, args.threads))
     device = resolve_device(args.device)
@@ -179,11 +164,12 @@ def main(args):
     M = len(obs_rows)
     gen = torch.Generator(device=device).manual_seed(args.seed)
     opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6)
-    # Deviation: Diffusion Policy decays the learning rate by a cosine to the end of training. Here it
-    # stays constant after the warm-up, so training does not depend on its own length: the snapshot
-    # at step N of a long run is bit for bit the policy of a run with --steps N, and one run per seed
-    # gives the whole learning curve. The EMA of the weights does the averaging a decay would.
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda n: min(1.0, (n + 1) / (args.warmup + 1)))
+    # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 at the last step. The decay
+    # matters: with a constant rate the weights keep moving and their EMA (an average of weights that
+    # drift apart) denoises far worse than the weights it averages (measured: 50x the loss at k = 0).
+    warm = min(args.warmup, args.steps // 10)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda n: min(1.0, (n + 1) / (warm + 1)) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))
 
     def train_step():
         b = torch.randint(0, M, (min(args.batch_size, M),), device=device, generator=gen)
@@ -216,16 +202,11 @@ def main(args):
         if n % 25 == 0 or n == args.steps:
             bar.set_postfix(loss=f"{running:.4f}")
             curve.append([n, running])
-        if n in args.snapshots and n != args.steps:
-            save_torch(snapshot_path(args.out, n), make_checkpoint(
-                policy, ema, **meta, steps=n, train_time_s=float(time.time() - t0), final_loss=float(running),
-                loss_curve=list(curve)))
     train_time = time.time() - t0
     save_torch(args.out, make_checkpoint(policy, ema, **meta, steps=int(args.steps), train_time_s=float(train_time),
                                          final_loss=float(running), loss_curve=curve))
     print(f"wrote {args.out}: {M}/{len(sw)} samples kept (mask {meta['mask_method']}, rho {meta['rho']}), "
-          f"{args.steps} steps in {train_time:.0f} s, final loss {running:.4f}"
-          + (f"; snapshots at {sorted(args.snapshots)}" if args.snapshots else ""))
+          f"{args.steps} steps in {train_time:.0f} s, final loss {running:.4f}")
 
 
 if __name__ == "__main__":

@@ -89,16 +89,16 @@ rho-sweep: $(VENV)/.installed
 
 # ---- learning curve: full-task success against the training budget ------------------
 # On collection seed LC_COLLECT (not the default data's 0), so the budget is not chosen on the
-# data the table reports. One run per (denoiser, mask, seed) to the largest budget; with a constant
-# learning rate its snapshot at N steps is exactly the policy of a run with --steps N.
-LC_COLLECT   ?= 1
-LC_MASKS     ?= oracle all
-LC_SEEDS     ?= 0 1 2
-LC_BUDGETS   ?= 500 1000 2000 4000 8000
-LC_DENOISERS ?= mlp
-LC_UNET_BUDGETS ?= 500 1000 2000 4000
+# data the table reports. One policy per (denoiser, mask, budget, seed): the cosine schedule
+# depends on the budget, so a longer run's early checkpoint is not a shorter run.
+LC_COLLECT      ?= 1
+LC_MASKS        ?= oracle all
+LC_SEEDS        ?= 0 1 2
+LC_BUDGETS      ?= 400 1000 2000 4000
+LC_DENOISERS    ?= mlp
+LC_UNET_BUDGETS ?= 1000 2000
+LC_UNET_SEEDS   ?= 0
 LC := lc
-LC_MAX = $(lastword $(1))
 
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --n-expert 40 --n-lay 30 --seed $(LC_COLLECT) --obs lowdim --out $@ --figures ""
@@ -110,23 +110,20 @@ $(LC)/data/mask_%.npz: $(LC)/data/demos.hdf5 $(LC)/data/bed.npz $(LC)/data/segme
 	$(PY) 04_score.py --method $* --rho $(RHO) --data $(LC)/data/demos.hdf5 --bed $(LC)/data/bed.npz \
 	    --segments $(LC)/data/segments.npz --figures "" --out $@
 
-# $(1) denoiser, $(2) mask, $(3) seed, $(4) budgets
+# $(1) denoiser, $(2) mask, $(3) seed, $(4) budget
 define LC_RULES
-$(LC)/runs/$(1)_$(2)_s$(3).pt: $(LC)/data/mask_$(2).npz $(TRAIN_DEPS)
+$(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt: $(LC)/data/mask_$(2).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(LC)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) \
-	    --denoiser $(1) --steps $(call LC_MAX,$(4)) --snapshots $(4) --out $$@
-$(foreach n,$(4),$(eval $(call LC_EVAL_RULE,$(1),$(2),$(3),$(n),$(call LC_MAX,$(4)))))
-endef
-define LC_EVAL_RULE
-$(LC)/results/eval_$(1)_$(2)_n$(4)_s$(3).json: $(LC)/runs/$(1)_$(2)_s$(3).pt $(EVAL_DEPS)
-	$(PY) 06_eval.py --policy $(LC)/runs/$(1)_$(2)_s$(3)$(if $(filter $(4),$(5)),,_step$(4)).pt \
-	    --episodes $(EPISODES) --out $$@
+	    --denoiser $(1) --steps $(4) $(if $(filter unet,$(1)),--batch-size 128,) --out $$@
+$(LC)/results/eval_$(1)_$(2)_n$(4)_s$(3).json: $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt $(EVAL_DEPS)
+	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 LC_EVALS :=
-$(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),\
-  $(eval B := $(if $(filter unet,$(d)),$(LC_UNET_BUDGETS),$(LC_BUDGETS)))\
-  $(eval $(call LC_RULES,$(d),$(m),$(s),$(B)))\
-  $(eval LC_EVALS += $(foreach n,$(B),$(LC)/results/eval_$(d)_$(m)_n$(n)_s$(s).json)))))
+$(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),\
+  $(foreach s,$(if $(filter unet,$(d)),$(LC_UNET_SEEDS),$(LC_SEEDS)),\
+  $(foreach n,$(if $(filter unet,$(d)),$(LC_UNET_BUDGETS),$(LC_BUDGETS)),\
+  $(eval $(call LC_RULES,$(d),$(m),$(s),$(n)))\
+  $(eval LC_EVALS += $(LC)/results/eval_$(d)_$(m)_n$(n)_s$(s).json)))))
 
 learning-curve: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(LC_EVALS)

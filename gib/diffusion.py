@@ -48,7 +48,7 @@ class PolicyConfig:
     num_noise_steps: int = 100   # K, the DDPM noising steps (not the gradient steps of 05's --steps)
     num_infer_steps: int = 10    # DDIM steps at inference
     denoiser: str = "mlp"        # "mlp" (MLPDenoiser, the default) or "unet" (ConditionalUnet1D)
-    width: int = 512             # mlp: hidden width
+    width: int = 256             # mlp: hidden width
     depth: int = 3               # mlp: residual blocks
     down_dims: tuple = (32, 64, 128)  # unet: channel widths per level
     kernel_size: int = 5         # unet

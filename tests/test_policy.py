@@ -87,20 +87,22 @@ def test_training_is_deterministic_for_a_seed(stage, synth_h5, tmp_path):
     assert any(not torch.equal(outs[0][k], outs[2][k]) for k in outs[0])
 
 
-def test_snapshot_is_the_policy_of_a_shorter_run(stage, synth_h5, tmp_path):
-    """With a constant learning rate after warm-up, the snapshot at step N of a long run is bit for bit
-    the checkpoint of a run with --steps N: one run per seed gives the whole learning curve."""
+def test_learning_rate_warms_up_then_decays_to_zero_by_a_cosine(stage, synth_h5, tmp_path, monkeypatch):
+    """Diffusion Policy's schedule, recorded through the optimiser: linear warm-up, cosine to 0."""
     mod = stage("05_train_policy")
     write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
-    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "long.pt", steps=12, extra=["--snapshots", "5"]))
-    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "short.pt", steps=5))
-    snap = torch.load(tmp_path / "long_step5.pt", weights_only=True)
-    short = torch.load(tmp_path / "short.pt", weights_only=True)
-    long = torch.load(tmp_path / "long.pt", weights_only=True)
-    assert snap["meta"]["steps"] == 5 and long["meta"]["steps"] == 12
-    for k in short["ema_state_dict"]:
-        assert torch.equal(snap["ema_state_dict"][k], short["ema_state_dict"][k]), k
-    assert any(not torch.equal(long["ema_state_dict"][k], short["ema_state_dict"][k]) for k in short["ema_state_dict"])
+    lrs = []
+    real_step = torch.optim.AdamW.step
+
+    def spy(self, *a, **k):
+        lrs.append(self.param_groups[0]["lr"])
+        return real_step(self, *a, **k)
+
+    monkeypatch.setattr(torch.optim.AdamW, "step", spy)
+    mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt", steps=40, extra=["--warmup", "4", "--lr", "0.01"]))
+    n = np.arange(40)
+    hand = 0.01 * np.minimum(1.0, (n + 1) / 5) * 0.5 * (1 + np.cos(np.pi * n / 40))
+    np.testing.assert_allclose(lrs, hand, rtol=1e-9)
 
 
 @pytest.mark.parametrize("denoiser", ["mlp", "unet"])
@@ -120,7 +122,6 @@ def test_both_denoisers_train_and_reload(stage, synth_h5, tmp_path, denoiser):
     (["--lr", "-1"], "--lr -1.0 must be a positive number"),
     (["--down-dims", "0"], "--down-dims .0. must be positive"),
     (["--width", "0"], "--width 0 must be at least 1"),
-    (["--snapshots", "99"], "--snapshots .99. must lie in 1..--steps"),
     (["--device", "tpu"], "--device 'tpu': use auto, cpu or cuda"),
 ])
 def test_flag_ranges_are_one_line_errors(stage, synth_h5, tmp_path, flags, msg):
