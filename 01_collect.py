@@ -43,7 +43,7 @@ from tqdm import tqdm
 
 from gib import robot
 from gib.env import DrawerEnv
-from gib.io import IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_writable, run_cli, signal_bounds
+from gib.io import IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_paths, check_range, run_cli, signal_bounds
 
 # Deviation: the paper's lay users are people with a SpaceMouse whose errors "arose naturally" and
 # are not catalogued; here scripted lay users make these six kinds, chosen from what non-expert
@@ -517,11 +517,11 @@ def main(args):
         raise UserError(f"--n-expert {args.n_expert} / --n-lay {args.n_lay}: counts must be >= 0")
     if args.n_expert + args.n_lay == 0:
         raise UserError("--n-expert and --n-lay are both 0: nothing to collect")
-    if args.image_size < 16:
-        raise UserError(f"--image-size {args.image_size} is too small: use >= 16 (the paper uses 84)")
-    check_writable(args.out)
-    if args.figures:
-        check_writable(os.path.join(args.figures, "collect_paths.png"))
+    check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
+    check_range("seed", args.seed, 0, 2**32 - 1)
+    figs = args.figures
+    check_paths({}, {"--out": args.out, "--figures collect_paths.png": figs and os.path.join(figs, "collect_paths.png"),
+                     "--figures collect_frames.png": figs and os.path.join(figs, "collect_frames.png")})
 
     env = DrawerEnv(obs=args.obs, seed=args.seed, image_size=args.image_size)
     root = np.random.default_rng(args.seed)

@@ -26,8 +26,10 @@ w-weighted mean of the z_i brought to one common length. Each w_i is clipped to
 
 Reads:  data/demos.hdf5 (stage 01; any robomimic-layout file with actions and obs)
 Writes: data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
-                       z (sum T_i, latent_dim) float32, episode_ends (N,) int64
-        data/bed.pt    encoder phi (config, weights, standardisation): gib.nets.load_bed_encoder
+                       z (sum T_i, latent_dim) float32, episode_ends (N,) int64, run_id str
+        data/bed.pt    encoder phi (config, weights, standardisation): gib.nets.load_bed_encoder;
+                       its run_id is the .npz's (04_score.py and load_bed_encoder refuse a pair from
+                       two runs, e.g. after a kill between the two writes)
         figures/bed_weights.png, figures/bed_loss.png
 
 Example:
@@ -38,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,8 +48,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_writable, demo_starts, episode_ends, load_demos,
-                    obs_keys_of, require_file, run_cli, save_npz, save_torch, seed_everything)
+from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends,
+                    load_demos, obs_keys_of, require_file, require_finite, run_cli, save_npz, save_torch,
+                    seed_everything)
 from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
                       with_deltas)
 
@@ -358,18 +362,16 @@ def build_parser():
 
 
 def validate(args):
-    if not (0.0 < args.m <= 1.0):
-        raise UserError(f"--m {args.m} must be in (0, 1]: it is the expected fraction of good demos")
+    """Every flag's range, before any work (one-line errors naming the valid range)."""
+    check_range("m", args.m, 0.0, 1.0, lo_open=True, what="the expected fraction of good demos")
     for n in ("c", "h", "q", "size_weight"):
-        if getattr(args, n) < 0:
-            raise UserError(f"--{n.replace('_', '-')} {getattr(args, n)} must be >= 0")
-    for n in ("latent_dim", "epochs", "path_len", "steps_per_demo", "threads"):
-        if getattr(args, n) < (2 if n == "path_len" else 1):
-            raise UserError(f"--{n.replace('_', '-')} {getattr(args, n)} is too small")
-    if not (0 <= args.warmup < args.epochs):
-        raise UserError(f"--warmup {args.warmup} must be >= 0 and below --epochs {args.epochs} (w never moves otherwise)")
-    if args.lr <= 0 or args.lr_w <= 0:
-        raise UserError("--lr and --lr-w must be > 0")
+        check_range(n, getattr(args, n), 0.0)
+    for n in ("latent_dim", "epochs", "steps_per_demo", "threads"):
+        check_range(n, getattr(args, n), 1)
+    check_range("path_len", args.path_len, 2)
+    check_range("warmup", args.warmup, 0, args.epochs - 1, what="below --epochs, or w never moves")
+    check_range("lr", args.lr, 0.0, lo_open=True)
+    check_range("lr_w", args.lr_w, 0.0, lo_open=True)
     if Path(args.out).suffix != ".npz":
         raise UserError(f"--out {args.out} must end in .npz (the checkpoint goes beside it as .pt)")
 
@@ -377,11 +379,12 @@ def validate(args):
 def main(args):
     validate(args)
     require_file(args.data, "01_collect.py")
-    out = check_writable(args.out)
-    ckpt = check_writable(out.with_suffix(".pt"))
+    out = Path(args.out)
+    ckpt = out.with_suffix(".pt")
     figs = Path(args.figures) if args.figures else None
-    if figs:
-        check_writable(figs / "bed_weights.png")
+    check_paths({"--data": args.data}, {"--out": out, "the checkpoint beside --out": ckpt,
+                                        "--figures bed_weights.png": figs and figs / "bed_weights.png",
+                                        "--figures bed_loss.png": figs and figs / "bed_loss.png"})
     seed_everything(args.seed)
     torch.set_num_threads(args.threads)
 
@@ -394,10 +397,17 @@ def main(args):
     z = embed_all(bed.phi, bed.embedder, data)
     metrics = report(data, w, w_binary)
 
-    save_npz(out, demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
-             episode_ends=data["ends"].astype(np.int64))
-    save_torch(ckpt, encoder_checkpoint(bed.phi, bed.embedder.standardiser, extra=dict(
-        head=bed.head.state_dict(), args=vars(args), demo_names=list(data["names"]), w=w.tolist())))
+    # the pair bed.npz + bed.pt shares one run id; both are checked finite before either is written
+    run_id = uuid.uuid4().hex
+    arrays = dict(demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
+                  episode_ends=data["ends"].astype(np.int64), run_id=np.array(run_id))
+    ck = encoder_checkpoint(bed.phi, bed.embedder.standardiser, extra=dict(
+        head=bed.head.state_dict(), args=vars(args), demo_names=list(data["names"]), w=w.tolist(), run_id=run_id))
+    fix = f"BED diverged (lower --lr / --lr-w); {out} and {ckpt} are left as they were"
+    require_finite(arrays, f"refusing to write {out}", fix)
+    require_finite(ck, f"refusing to write {ckpt}", fix)
+    save_npz(out, **arrays)
+    save_torch(ckpt, ck)
     written = [f"{out} (z {z.shape})", str(ckpt)]
     if figs:
         from gib.figures import plot_bed_loss, plot_bed_weights

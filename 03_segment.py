@@ -44,7 +44,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from gib.io import UserError, check_writable, load_demos, run_cli, save_npz, signal_bounds
+from gib.io import UserError, check_paths, check_range, load_demos, run_cli, save_npz, signal_bounds
 
 MADE_BY = "01_collect.py"
 
@@ -209,13 +209,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(args):
-    if args.lift <= 0:
-        raise UserError(f"--lift {args.lift} must be positive (metres)")
-    if not 0 < args.open_frac < 1:
-        raise UserError(f"--open-frac {args.open_frac} must be in (0, 1)")
-    check_writable(args.out)
-    if args.figure:
-        check_writable(args.figure)
+    check_range("lift", args.lift, 0.0, lo_open=True, what="metres")
+    check_range("open_frac", args.open_frac, 0.0, 1.0, lo_open=True, hi_open=True)
+    if args.empty_width != -1.0:
+        check_range("empty_width", args.empty_width, 0.0, what="metres, or -1 to estimate it")
+    check_paths({"--data": args.data}, {"--out": args.out, "--figure": args.figure})
     D = load_demos(args.data, obs_keys=["robot0_eef_pos", "robot0_gripper_qpos"], made_by=MADE_BY)
     names, demos, subtask_names = D["demo_names"], D["demos"], list(D["subtask_names"])
     k, N = len(subtask_names), len(names)
@@ -241,7 +239,9 @@ def main(args):
 
     # every step in exactly one subtask: the segments tile [0, T)
     for i in range(N):
-        assert bounds[i, 0, 0] == 0 and bounds[i, -1, 1] == T[i] and np.all(bounds[i, 1:, 0] == bounds[i, :-1, 1])
+        if not (bounds[i, 0, 0] == 0 and bounds[i, -1, 1] == T[i] and np.all(bounds[i, 1:, 0] == bounds[i, :-1, 1])):
+            raise UserError(f"{args.data}: the subtasks of {names[i]} do not tile its {T[i]} steps "
+                            f"(bounds {bounds[i].tolist()}): check its subtask signals")
 
     present = bounds[:, :, 1] > bounds[:, :, 0]
     print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}; "

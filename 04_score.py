@@ -45,9 +45,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_writable, demo_starts, episode_ends,
-                    load_demos, load_npz, obs_keys_of, run_cli, save_json, save_npz, seed_everything,
-                    subtask_rows)
+from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, check_range, demo_starts,
+                    episode_ends, load_demos, load_npz, obs_keys_of, require_finite, run_cli, save_json, save_npz,
+                    seed_everything, subtask_rows)
 
 
 # ----------------------------------------------------------------------------
@@ -285,7 +285,10 @@ def load_inputs(args) -> Inputs:
         if not obs_keys:
             raise UserError(f"{args.data} has none of the low-dim obs keys {LOWDIM_KEYS} that {args.method} embeds")
     D = load_demos(args.data, obs_keys=obs_keys)
-    bed = load_npz(args.bed, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"])
+    bed = load_npz(args.bed, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
+    check_bed_pair_of(args.bed, bed)
+    if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
+        raise UserError(f"{args.bed}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
     seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
     names, demos = D["demo_names"], D["demos"]
     check_demo_names(names, bed["demo_names"], args.data, args.bed)
@@ -311,6 +314,17 @@ def load_inputs(args) -> Inputs:
         operators=[dm["operator"] for dm in demos], has_gt=has_gt,
         gt_good=np.stack([np.asarray(dm["gt_subtask_good"], int) for dm in demos]) if has_gt else np.full((N, k), -1),
         gt_errors=[list(dm["gt_errors"] or [""] * k) for dm in demos] if has_gt else [[""] * k] * N)
+
+
+def check_bed_pair_of(bed_path, bed):
+    """Where 02's checkpoint lies beside --bed, it must come from the same run as --bed (run id).
+    Without it the latents alone are used (a bed.npz made by other means has no checkpoint)."""
+    from gib.nets import bed_checkpoint_run_id, check_bed_pair
+
+    pt = Path(bed_path).with_suffix(".pt")
+    if pt.is_file():
+        npz_id = str(bed["run_id"]) if "run_id" in bed else None
+        check_bed_pair(bed_path, npz_id, bed_checkpoint_run_id(pt), pt)
 
 
 # ----------------------------------------------------------------------------
@@ -366,19 +380,22 @@ def main(args):
     out = Path(args.out or f"data/mask_{args.method}.npz")
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
-    if args.cond_max <= 1:
-        raise UserError(f"--cond-max {args.cond_max} must be > 1")
-    check_writable(out)
-    check_writable(detect_out)
-    if args.figures and args.method == "gib":
-        check_writable(Path(args.figures) / "scores_ranked.png")
+    check_range("cond_max", args.cond_max, 1.0, lo_open=True)
+    check_range("rho", args.rho, 0, what="the number of subtasks to remove")
+    check_range("lof_neighbors", args.lof_neighbors, 1)
+    check_range("deminf_steps", args.deminf_steps, 1)
+    check_range("deminf_chunk", args.deminf_chunk, 1)
+    figs = Path(args.figures) if args.figures and args.method == "gib" else None
+    pt = Path(args.bed).with_suffix(".pt")
+    check_paths({"--data": args.data, "--bed": args.bed, "--segments": args.segments,
+                 "the checkpoint beside --bed": pt if pt.is_file() else None},
+                {"--out": out, "--detect-out": detect_out, "--figures scores_ranked.png": figs and figs / "scores_ranked.png",
+                 "--figures latent_pca.png": figs and figs / "latent_pca.png"})
     seed_everything(args.seed)
 
     x = load_inputs(args)
     N, k = x.present.shape
     n_present = int(x.present.sum())
-    if args.rho < 0:
-        raise UserError(f"--rho {args.rho} must be >= 0")
     if args.rho > n_present:
         raise UserError(f"--rho {args.rho} exceeds the {n_present} subtasks present "
                         f"({N} demos x {k} subtasks, {N * k - n_present} absent)")
@@ -388,6 +405,8 @@ def main(args):
     scores = m["scores"] = np.where(x.present, m["scores"], np.nan).astype(np.float32)
     beta = m["beta"] = np.where(x.present, m["beta"], 1).astype(np.int8)
     d = m["d"] if m.get("d") is not None else np.full(len(x.z), np.nan)
+    require_finite(scores[x.present], f"{args.method}: the scores of present subtasks",
+                   f"not writing {out} (the previous file, if any, is left as it was); check {args.bed}")
     step_weight = step_weights(beta, x.B, x.starts, x.ends)
 
     print(f"{args.method}: removed {int((x.present & (beta == 0)).sum())} of {n_present} present subtasks "
@@ -402,7 +421,7 @@ def main(args):
     if args.figures and args.method == "gib":
         save_figures(Path(args.figures), x, m, args, metrics)
 
-    save_npz(out, demo_names=np.array(x.names, dtype=str), scores=scores, beta=beta, step_weight=step_weight,
+    save_npz(out, nan_ok=("scores", "d"), demo_names=np.array(x.names, dtype=str), scores=scores, beta=beta, step_weight=step_weight,
              episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho), method=np.array(args.method))
     if metrics is not None:
         save_json(detect_out, metrics)

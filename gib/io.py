@@ -6,13 +6,26 @@ destroys the previous version.
 
 Every user-facing problem (missing input, bad flag value) is raised as
 `UserError`; `run_cli` turns it into one line on stderr and exit code 2.
+
+The validation path every stage takes before any work (README "Reliability"):
+  check_range      each flag's range (a one-line error naming the valid range)
+  check_paths      every output differs from every input and from every other output
+                   (resolved: symlinks, ./ and hard links count) and can be written
+  load_demos       the dataset: demo names parse, actions and every obs/* of a demo have the
+                   same length, the JSON attributes parse, the numbers read are finite
+  load_npz(finite=...)  the named arrays of an input artifact are finite
+and before every atomic rename: save_npz, save_torch and save_json refuse non-finite
+numbers (require_finite), so a NaN result never replaces a good artifact.
 """
 from __future__ import annotations
 
 import contextlib
 import json
+import math
+import numbers
 import os
 import random
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -50,6 +63,7 @@ def run_cli(main, parser, argv=None):
 
 def seed_everything(seed: int) -> None:
     """Seed python, numpy and torch (if imported) for a deterministic stage."""
+    check_range("seed", seed, 0, 2**32 - 1)
     random.seed(seed)
     np.random.seed(seed)
     try:
@@ -85,6 +99,112 @@ def check_writable(path) -> Path:
 
 
 # ----------------------------------------------------------------------------
+# the validation path: flags, paths, finite numbers
+# ----------------------------------------------------------------------------
+def check_range(flag: str, value, lo=None, hi=None, lo_open=False, hi_open=False, what=""):
+    """Raise '--flag V must be in [lo, hi]' unless lo <= value <= hi (strict where *_open).
+
+    flag: the argparse dest or the flag ('batch_size' or '--batch-size'). A float must also be
+    finite (NaN compares false with every bound, so it would pass a bare comparison).
+    """
+    name = flag if flag.startswith("-") else "--" + flag.replace("_", "-")
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and lo is not None:
+        ok = value > lo if lo_open else value >= lo
+    if ok and hi is not None:
+        ok = value < hi if hi_open else value <= hi
+    if not ok:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        rng = f"{left}{'-inf' if lo is None else _num(lo)}, {'inf' if hi is None else _num(hi)}{right}"
+        raise UserError(f"{name} {value} must be in {rng}" + (f" ({what})" if what else ""))
+    return value
+
+
+def _num(x) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)      # hard links
+    except OSError:
+        return False
+
+
+def check_paths(inputs: dict, outputs: dict) -> dict:
+    """Before any work: no output is an input or another output, and every output can be written.
+
+    inputs, outputs: {label (the flag, e.g. '--data'): path or None}; None and '' are skipped.
+    Paths are compared resolved (symlinks, './', '..') and by inode (hard links), so
+    `--out data/demos.hdf5` and `--out ./data/../data/demos.hdf5` both count as the input.
+    Returns {label: Path} of the outputs.
+    """
+    ins = {k: Path(v) for k, v in inputs.items() if v not in (None, "")}
+    outs = {k: Path(v) for k, v in outputs.items() if v not in (None, "")}
+    for ko, o in outs.items():
+        for ki, i in ins.items():
+            if _same_file(o, i):
+                raise UserError(f"{ko} {o} is also the input {ki} {i}: writing it would destroy the input; "
+                                "choose another output path")
+    labels = list(outs)
+    for a in range(len(labels)):
+        for b in range(a + 1, len(labels)):
+            if _same_file(outs[labels[a]], outs[labels[b]]):
+                raise UserError(f"{labels[a]} and {labels[b]} are the same file {outs[labels[a]]}: "
+                                "give them different paths")
+    for o in outs.values():
+        check_writable(o)
+    return outs
+
+
+def _non_finite(x):
+    """Number of non-finite entries of a float array/tensor/number; 0 for anything else."""
+    if isinstance(x, bool) or x is None:
+        return 0
+    if isinstance(x, numbers.Real):
+        return 0 if math.isfinite(x) else 1
+    if isinstance(x, np.ndarray):
+        if x.dtype.kind in "fc":
+            return int(x.size - np.count_nonzero(np.isfinite(x)))
+        return 0
+    mod = type(x).__module__
+    if mod.startswith("torch"):
+        import torch
+
+        if isinstance(x, torch.Tensor) and (x.is_floating_point() or x.is_complex()):
+            return int(x.numel() - torch.isfinite(x).sum().item())
+    return 0
+
+
+def _walk(obj, prefix=""):
+    """(name, leaf) for every leaf of nested dicts/lists/tuples (torch modules: their state_dict)."""
+    if hasattr(obj, "state_dict") and callable(obj.state_dict) and not isinstance(obj, dict):
+        obj = obj.state_dict()
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _walk(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(obj, (list, tuple)) and not (obj and isinstance(obj[0], str)):
+        for i, v in enumerate(obj):
+            yield from _walk(v, f"{prefix}[{i}]")
+    else:
+        yield prefix, obj
+
+
+def require_finite(obj, what, fix: str, skip=()) -> None:
+    """Raise a one-line UserError if any float in obj (array, tensor, number, or nested
+    dicts/lists of them, or a torch module) is NaN or Inf. skip: top-level keys not checked."""
+    for name, leaf in _walk(obj):
+        if name.split(".")[0].split("[")[0] in skip:
+            continue
+        n = _non_finite(leaf)
+        if n:
+            raise UserError(f"{what}: {name or 'value'} has {n} NaN/Inf value{'s' * (n > 1)}: {fix}")
+
+
+# ----------------------------------------------------------------------------
 # atomic writes
 # ----------------------------------------------------------------------------
 _UMASK = os.umask(0)
@@ -112,16 +232,24 @@ def atomic_path(path):
         raise
 
 
-def save_npz(path, **arrays) -> Path:
-    """np.savez_compressed, atomically."""
+def _refusing(path) -> str:
+    return f"not writing {path} (the previous file, if any, is left as it was)"
+
+
+def save_npz(path, nan_ok=(), **arrays) -> Path:
+    """np.savez_compressed, atomically. Refuses (before writing) a float array with NaN/Inf,
+    except the keys in nan_ok, whose NaN marks 'no value' by the artifact's contract."""
+    require_finite(arrays, f"refusing to write {path}", _refusing(path) + "; check the inputs for NaN/Inf",
+                   skip=nan_ok)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
     return Path(path)
 
 
-def load_npz(path, made_by: str, keys=()) -> dict:
-    """Load an .npz artifact into a dict; clear errors if missing or incomplete."""
+def load_npz(path, made_by: str, keys=(), finite=()) -> dict:
+    """Load an .npz artifact into a dict; clear errors if missing, incomplete, or if an array
+    named in `finite` holds NaN/Inf."""
     p = require_file(path, made_by)
     try:
         with np.load(p, allow_pickle=False) as f:
@@ -131,12 +259,19 @@ def load_npz(path, made_by: str, keys=()) -> dict:
     missing = [k for k in keys if k not in out]
     if missing:
         raise UserError(f"{p} lacks keys {missing}: rerun {made_by}")
+    require_finite({k: out[k] for k in finite if k in out}, str(p), f"rerun {made_by}")
     return out
 
 
 def save_json(path, obj) -> Path:
+    """JSON, atomically; NaN/Inf (which JSON cannot hold) refuse the write."""
+    try:
+        text = json.dumps(obj, indent=2, default=_json_default, allow_nan=False) + "\n"
+    except ValueError:
+        require_finite(obj, f"refusing to write {path}", _refusing(path))
+        raise
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
+        tmp.write_text(text)
     return Path(path)
 
 
@@ -149,8 +284,11 @@ def _json_default(o):
 
 
 def save_torch(path, obj) -> Path:
+    """torch.save, atomically; refuses (before writing) a checkpoint with a NaN/Inf weight or number."""
     import torch
 
+    require_finite(obj, f"refusing to write {path}", _refusing(path) + "; the training diverged or "
+                   "its inputs hold NaN/Inf")
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)
     return Path(path)
@@ -169,12 +307,86 @@ def save_figure(fig, path, dpi=120) -> Path:
 # ----------------------------------------------------------------------------
 # the demonstration HDF5 (robomimic layout; see README "Artifact contract")
 # ----------------------------------------------------------------------------
+DEMO_NAME = re.compile(r"demo_(\d+)$")
+
+
 def demo_sort_key(name: str) -> int:
     return int(name.split("_")[-1])
 
 
+def _open_h5(p: Path, made_by: str):
+    import h5py
+
+    try:
+        return h5py.File(p, "r")
+    except OSError:
+        raise UserError(f"{p} is not a readable HDF5 file (or is truncated): rerun {made_by}") from None
+
+
+def _demo_names(p: Path, f, made_by: str) -> list:
+    """data/demo_<n> in numeric order; any other data/demo* name, or two names for one n, is an error."""
+    if "data" not in f or not hasattr(f["data"], "keys"):
+        raise UserError(f"{p} has no 'data' group: not a robomimic dataset")
+    keys = list(f["data"].keys())
+    bad = [k for k in keys if k.startswith("demo") and not DEMO_NAME.match(k)]
+    if bad:
+        raise UserError(f"{p}: data/{bad[0]} is not named demo_<integer>: rename it (robomimic layout)")
+    names = sorted([k for k in keys if DEMO_NAME.match(k)], key=demo_sort_key)
+    nums = [demo_sort_key(n) for n in names]
+    dup = sorted({n for n in nums if nums.count(n) > 1})
+    if dup:
+        raise UserError(f"{p}: several demos are numbered {dup[0]} (e.g. demo_1 and demo_01): rename them")
+    if not names:
+        raise UserError(f"{p} holds no demos (data/demo_*): rerun {made_by}")
+    return names
+
+
+def _json_attr(p: Path, attrs, key: str, default, kind, where="data"):
+    """attrs[key] parsed as JSON of type kind (default when absent); one-line error otherwise."""
+    if key not in attrs:
+        return default
+    raw = _attr_str(attrs[key])
+    try:
+        v = json.loads(raw)
+    except (json.JSONDecodeError, TypeError):
+        raise UserError(f"{p}: the attribute {where}.attrs[{key!r}] is not JSON ({raw[:40]!r}): "
+                        "fix it or rerun 01_collect.py") from None
+    if not isinstance(v, kind) or (kind is list and not all(isinstance(x, str) for x in v)):
+        raise UserError(f"{p}: the attribute {where}.attrs[{key!r}] must be a JSON "
+                        f"{'list of strings' if kind is list else 'object'}, not {raw[:40]!r}")
+    return v
+
+
+def _check_demo(p: Path, n: str, g, k: int) -> int:
+    """The shapes of one demo, read without its data: T >= 1 actions (T, A), every obs/* and
+    subtask signal of length T, gt labels of length k. Returns T."""
+    if "actions" not in g or "obs" not in g:
+        raise UserError(f"{p}: data/{n} lacks 'actions' or 'obs'")
+    a = g["actions"]
+    if len(a.shape) != 2 or a.shape[0] < 1:
+        raise UserError(f"{p}: data/{n}/actions has shape {a.shape}, expected (T >= 1, action_dim)")
+    T = int(a.shape[0])
+    for key in g["obs"].keys():
+        s = g["obs"][key].shape
+        if len(s) < 1 or s[0] != T:
+            raise UserError(f"{p}: data/{n}/obs/{key} has {s[0] if s else 0} steps but data/{n}/actions has {T}: "
+                            "every obs key and the actions must have one row per step")
+    if "datagen_info/subtask_term_signals" in g:
+        sg = g["datagen_info/subtask_term_signals"]
+        for key in sg.keys():
+            if sg[key].shape[:1] != (T,):
+                raise UserError(f"{p}: data/{n}/datagen_info/subtask_term_signals/{key} has shape {sg[key].shape}, "
+                                f"expected ({T},)")
+    if "gt_subtask_good" in g.attrs:
+        good = np.asarray(g.attrs["gt_subtask_good"])
+        if good.shape != (k,) or not np.isin(good, (-1, 0, 1)).all():
+            raise UserError(f"{p}: data/{n}.attrs['gt_subtask_good'] is {good.tolist()}, expected {k} values in "
+                            "{-1, 0, 1} (one per subtask)")
+    return T
+
+
 def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
-    """Read a robomimic-layout HDF5 into memory.
+    """Read a robomimic-layout HDF5 into memory, checked (README "Reliability").
 
     Returns a dict with
       demo_names  list[str], in demo_0, demo_1, ... order
@@ -183,61 +395,74 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
       subtask_names list[str], env_args dict
     obs_keys: which obs keys to read (None = all).
     Ground-truth attributes are optional, so GiB runs on any robomimic dataset.
+    Checked, with a one-line UserError: the file opens and reads (not truncated); demo names are
+    demo_<integer>; the JSON attributes parse and have their types; in every demo the actions and
+    every obs/* have the same number of rows T >= 1, and the same trailing shapes in every demo;
+    the actions and every float obs read are finite.
     """
-    import h5py
-
     p = require_file(path, made_by)
+    f = _open_h5(p, made_by)
     try:
-        f = h5py.File(p, "r")
-    except OSError:
-        raise UserError(f"{p} is not a readable HDF5 file: rerun {made_by}") from None
-    with f:
-        if "data" not in f:
-            raise UserError(f"{p} has no 'data' group: not a robomimic dataset")
-        data = f["data"]
-        names = sorted([k for k in data.keys() if k.startswith("demo_")], key=demo_sort_key)
-        if not names:
-            raise UserError(f"{p} holds no demos (data/demo_*): rerun {made_by}")
-        subtask_names = json.loads(data.attrs.get("subtask_names", json.dumps(SUBTASK_NAMES)))
-        env_args = json.loads(data.attrs.get("env_args", "{}"))
-        demos = []
-        for n in names:
-            g = data[n]
-            if "actions" not in g or "obs" not in g:
-                raise UserError(f"{p}: data/{n} lacks 'actions' or 'obs'")
-            keys = list(g["obs"].keys()) if obs_keys is None else list(obs_keys)
-            missing = [k for k in keys if k not in g["obs"]]
-            if missing:
-                raise UserError(f"{p}: data/{n}/obs lacks {missing}; available: {sorted(g['obs'].keys())}")
-            sig = {}
-            if "datagen_info/subtask_term_signals" in g:
-                sg = g["datagen_info/subtask_term_signals"]
-                sig = {s: sg[s][()] for s in sg.keys()}
-            demos.append(
-                dict(
-                    actions=g["actions"][()].astype(np.float32),
-                    obs={k: g["obs"][k][()] for k in keys},
-                    signals=sig,
-                    states=g["states"][()] if "states" in g else None,
-                    operator=_attr_str(g.attrs.get("operator")),
-                    gt_subtask_good=np.asarray(g.attrs["gt_subtask_good"]) if "gt_subtask_good" in g.attrs else None,
-                    gt_errors=json.loads(g.attrs["gt_errors"]) if "gt_errors" in g.attrs else None,
-                )
-            )
+        with f:
+            return _read_demos(p, f, obs_keys, made_by)
+    except (OSError, KeyError, ValueError, RuntimeError, TypeError) as e:
+        raise UserError(f"{p} cannot be read ({e.__class__.__name__}: {str(e)[:60]}): the file is damaged "
+                        f"or truncated; rerun {made_by}") from None
+
+
+def _read_demos(p, f, obs_keys, made_by):
+    names = _demo_names(p, f, made_by)
+    data = f["data"]
+    subtask_names = _json_attr(p, data.attrs, "subtask_names", list(SUBTASK_NAMES), list)
+    if not subtask_names or len(set(subtask_names)) != len(subtask_names):
+        raise UserError(f"{p}: data.attrs['subtask_names'] {subtask_names} must be distinct names, at least one")
+    env_args = _json_attr(p, data.attrs, "env_args", {}, dict)
+    k = len(subtask_names)
+    demos, shapes = [], {}
+    for n in names:
+        g = data[n]
+        _check_demo(p, n, g, k)
+        keys = list(g["obs"].keys()) if obs_keys is None else list(obs_keys)
+        missing = [key for key in keys if key not in g["obs"]]
+        if missing:
+            raise UserError(f"{p}: data/{n}/obs lacks {missing}; available: {sorted(g['obs'].keys())}")
+        for key, ds in [("actions", g["actions"])] + [(f"obs/{key}", g["obs"][key]) for key in keys]:
+            first = shapes.setdefault(key, (n, ds.shape[1:]))
+            if ds.shape[1:] != first[1]:
+                raise UserError(f"{p}: data/{n}/{key} has rows of shape {ds.shape[1:]} but data/{first[0]}/{key} "
+                                f"has {first[1]}: every demo must have the same layout")
+        sig = {}
+        if "datagen_info/subtask_term_signals" in g:
+            sg = g["datagen_info/subtask_term_signals"]
+            sig = {s: sg[s][()] for s in sg.keys()}
+        gt_errors = _json_attr(p, g.attrs, "gt_errors", None, list, where=f"data/{n}")
+        if gt_errors is not None and len(gt_errors) != k:
+            raise UserError(f"{p}: data/{n}.attrs['gt_errors'] has {len(gt_errors)} entries, expected {k} (one per subtask)")
+        d = dict(
+            actions=g["actions"][()].astype(np.float32),
+            obs={key: g["obs"][key][()] for key in keys},
+            signals=sig,
+            states=g["states"][()] if "states" in g else None,
+            operator=_attr_str(g.attrs.get("operator")),
+            gt_subtask_good=np.asarray(g.attrs["gt_subtask_good"]) if "gt_subtask_good" in g.attrs else None,
+            gt_errors=gt_errors,
+        )
+        require_finite({"actions": d["actions"], **{f"obs/{key}": v for key, v in d["obs"].items()}},
+                       f"{p}: data/{n}", "the dataset holds NaN/Inf; drop or repair that demo, or rerun " + made_by)
+        demos.append(d)
     return dict(demo_names=names, demos=demos, subtask_names=subtask_names, env_args=env_args)
 
 
 def obs_keys_of(path, made_by="01_collect.py") -> list:
     """The observation keys of the file's first demo (robomimic layout), without reading any data."""
-    import h5py
-
     p = require_file(path, made_by)
+    f = _open_h5(p, made_by)
     try:
-        with h5py.File(p, "r") as f:
-            first = sorted((n for n in f["data"].keys() if n.startswith("demo_")), key=demo_sort_key)[0]
+        with f:
+            first = _demo_names(p, f, made_by)[0]
             return list(f["data"][first]["obs"].keys())
-    except (OSError, KeyError, IndexError):
-        raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs: rerun {made_by}") from None
+    except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):
+        raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs (or is truncated): rerun {made_by}") from None
 
 
 def _attr_str(v):

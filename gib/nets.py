@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from gib.io import UserError, demo_starts, require_file
+from gib.io import UserError, demo_starts, require_file, require_finite
 
 
 def mlp(sizes, final_act=False):
@@ -236,14 +236,49 @@ def encoder_checkpoint(encoder: Encoder, standardiser: Standardiser, extra=None)
     return ck
 
 
-def load_bed_encoder(path="data/bed.pt") -> BedEncoder:
-    """Rebuild phi from a 02_bed.py checkpoint."""
-    p = require_file(path, "02_bed.py")
+def bed_npz_run_id(npz_path):
+    """The run id of a 02_bed.py bed.npz (None if it has none); reads only that entry."""
     try:
-        ck = torch.load(p, map_location="cpu", weights_only=False)
+        with np.load(npz_path, allow_pickle=False) as f:
+            return str(f["run_id"]) if "run_id" in f.files else None
+    except Exception:
+        raise UserError(f"{npz_path} is not a readable .npz: rerun 02_bed.py") from None
+
+
+def check_bed_pair(npz_path, npz_run_id, ck_run_id, pt_path):
+    """bed.npz and bed.pt must come from one run of 02_bed.py (a kill between its two writes, or a
+    copy from another run, leaves a pair that disagrees)."""
+    if npz_run_id is None or ck_run_id is None or str(npz_run_id) != str(ck_run_id):
+        raise UserError(f"{npz_path} and {pt_path} come from different runs of 02_bed.py "
+                        f"(run ids {npz_run_id} and {ck_run_id}): rerun 02_bed.py")
+
+
+def _load_ck(p):
+    try:
+        return torch.load(p, map_location="cpu", weights_only=False)
+    except Exception as e:
+        raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
+
+
+def bed_checkpoint_run_id(pt_path):
+    """The run id stored in a 02_bed.py checkpoint (None if it has none)."""
+    ck = _load_ck(require_file(pt_path, "02_bed.py"))
+    return ck.get("run_id") if isinstance(ck, dict) else None
+
+
+def load_bed_encoder(path="data/bed.pt") -> BedEncoder:
+    """Rebuild phi from a 02_bed.py checkpoint. Where the bed.npz of the same name lies beside it,
+    the two must carry the same run id (see check_bed_pair)."""
+    p = require_file(path, "02_bed.py")
+    ck = _load_ck(p)
+    try:
         enc = Encoder(ck["config"])
         enc.load_state_dict(ck["encoder"])
         stats = ck["standardiser"] if "standardiser" in ck else ck["normaliser"]   # the old name
-    except (KeyError, RuntimeError, EOFError) as e:
+    except (KeyError, RuntimeError, EOFError, TypeError) as e:
         raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
+    npz = p.with_suffix(".npz")
+    if npz.is_file():
+        check_bed_pair(npz, bed_npz_run_id(npz), ck.get("run_id"), p)
+    require_finite(ck["encoder"], str(p), "rerun 02_bed.py")
     return BedEncoder(enc, Standardiser(stats))
