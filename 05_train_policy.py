@@ -34,6 +34,7 @@ from tqdm import tqdm
 from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
 from gib.io import (LOWDIM_KEYS, UserError, demo_starts, check_demo_names, check_writable, load_demos, load_npz, run_cli,
                     save_torch, seed_everything)
+from gib.io import check_paths
 
 DEFAULT_STEPS = 3000
 MASK_KEYS = ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho")
@@ -145,6 +146,8 @@ def load_training_data(args):
 
 def main(args):
     check_args(args)
+    check_paths({"--data": args.data, "--mask": args.mask},
+                {"--out": args.out, **{f"--snapshots {n}": snapshot_path(args.out, n) for n in args.snapshots}})
     check_writable(args.out)
     for n in args.snapshots:
         check_writable(snapshot_path(args.out, n))

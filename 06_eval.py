@@ -42,6 +42,7 @@ from tqdm import tqdm
 from gib.diffusion import flat_obs
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
 from gib.io import SUBTASK_NAMES, UserError, atomic_path, check_writable, require_file, run_cli, save_json
+from gib.io import check_paths, require_finite
 
 EVAL_SEED_BASE = 10_000
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
@@ -194,6 +195,7 @@ def evaluate(args):
     from gib.diffusion import load_policy, resolve_device
 
     require_file(args.policy, "05_train_policy.py")
+    check_paths({"--policy": args.policy}, {"--out": args.out, "--video": args.video})
     if args.episodes < 1:
         raise UserError(f"--episodes {args.episodes} must be at least 1")
     if args.max_steps is not None and args.max_steps < 1:
@@ -209,6 +211,8 @@ def evaluate(args):
     except Exception as e:
         raise UserError(f"{args.policy} is not a checkpoint of 05_train_policy.py ({e.__class__.__name__}): "
                         "retrain it") from None
+    require_finite([policy, policy.obs_norm.state_dict(), policy.act_norm.state_dict()], str(args.policy),
+                   "its weights hold NaN/Inf; retrain it with 05_train_policy.py (nothing was rolled out or written)")
     if meta.get("env_args", {}).get("env_name") != "GiBDrawer":
         raise UserError(f"{args.policy} was trained on env {meta.get('env_args', {}).get('env_name')!r}, "
                         "not the GiBDrawer task of 01_collect.py: only policies trained on its data can be rolled out")

@@ -114,8 +114,8 @@ def check_range(flag: str, value, lo=None, hi=None, lo_open=False, hi_open=False
     if ok and hi is not None:
         ok = value < hi if hi_open else value <= hi
     if not ok:
-        left = "(" if lo_open else "["
-        right = ")" if hi_open else "]"
+        left = "(" if lo_open or lo is None else "["
+        right = ")" if hi_open or hi is None else "]"
         rng = f"{left}{'-inf' if lo is None else _num(lo)}, {'inf' if hi is None else _num(hi)}{right}"
         raise UserError(f"{name} {value} must be in {rng}" + (f" ({what})" if what else ""))
     return value

@@ -137,7 +137,7 @@ def test_rho_zero_and_rho_all_present(score, pipeline):
     _, mall = run(score, pipeline, "gib", rho=n_present)
     present = np.isfinite(mall["scores"])
     assert np.all(mall["beta"][present] == 0) and np.all(mall["step_weight"] == 0)
-    with pytest.raises(UserError, match=r"--rho -1 must be in \[0, inf\]"):
+    with pytest.raises(UserError, match=r"--rho -1 must be in \[0, inf\)"):
         run(score, pipeline, "gib", rho=-1)
 
 
