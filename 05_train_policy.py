@@ -31,9 +31,8 @@ import torch
 from tqdm import tqdm
 
 from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
-from gib.io import (LOWDIM_KEYS, UserError, demo_starts, check_demo_names, check_writable, load_demos, load_npz, run_cli,
-                    save_torch, seed_everything)
-from gib.io import check_paths
+from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, check_writable, demo_starts, load_demos,
+                    load_npz, run_cli, save_torch, seed_everything)
 
 DEFAULT_STEPS = 3000
 MASK_KEYS = ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho")
@@ -133,8 +132,7 @@ def load_training_data(args):
 
 def main(args):
     check_args(args)
-    check_paths({"--data": args.data, "--mask": args.mask},
-                {"--out": args.out, **{f"--snapshots {n}": snapshot_path(args.out, n) for n in args.snapshots}})
+    check_paths({"--data": args.data, "--mask": args.mask}, {"--out": args.out})
     check_writable(args.out)
     seed_everything(args.seed)
     torch.set_num_threads(max(1, args.threads))
