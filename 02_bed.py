@@ -26,7 +26,7 @@ w-weighted mean of the z_i brought to one common length. Each w_i is clipped to
 
 Reads:  data/demos.hdf5 (stage 01; any robomimic-layout file with actions and obs)
 Writes: data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
-                       z (sum T_i, latent_dim) float32, episode_ends (N,) int64, run_id str
+                       z (sum T_i, latent_dim) float32, episode_ends (N,) int64, run_id str (a hash of w, z and the arguments)
         data/bed.pt    encoder phi (config, weights, standardisation): gib.nets.load_bed_encoder;
                        its run_id is the .npz's (04_score.py and load_bed_encoder refuse a pair from
                        two runs, e.g. after a kill between the two writes)
@@ -39,8 +39,8 @@ Example:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -397,8 +397,12 @@ def main(args):
     z = embed_all(bed.phi, bed.embedder, data)
     metrics = report(data, w, w_binary)
 
-    # the pair bed.npz + bed.pt shares one run id; both are checked finite before either is written
-    run_id = uuid.uuid4().hex
+    # the pair bed.npz + bed.pt shares one run id; both are checked finite before either is written.
+    # The id is a hash of what the run produced (w, z) and its settings (the arguments but the output
+    # paths), so it is deterministic for a --seed (same bytes on a rerun) and differs between any two
+    # runs whose results differ.
+    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("out", "figures"))
+    run_id = hashlib.sha256(w.tobytes() + z.tobytes() + repr(settings).encode()).hexdigest()[:32]
     arrays = dict(demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
                   episode_ends=data["ends"].astype(np.int64), run_id=np.array(run_id))
     ck = encoder_checkpoint(bed.phi, bed.embedder.standardiser, extra=dict(

@@ -50,11 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
                    help="number of gradient steps (the default is the smallest budget on the plateau of "
                         "figures/learning_curve.png)")
-    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (linear warm-up, then cosine decay to 0)")
     p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps (at most --steps/10)")
     p.add_argument("--denoiser", choices=["mlp", "unet"], default=DEFAULTS.denoiser,
-                   help="eps_theta: residual MLP over the flattened action chunk, or the 1-D conv U-Net")
+                   help="eps_theta: the 1-D conv U-Net (Diffusion Policy's), or a residual MLP over the flattened action chunk")
     p.add_argument("--width", type=int, default=DEFAULTS.width, help="mlp: hidden width")
     p.add_argument("--depth", type=int, default=DEFAULTS.depth, help="mlp: number of residual blocks")
     p.add_argument("--down-dims", type=int, nargs="+", default=list(DEFAULTS.down_dims), help="unet: channel widths")

@@ -191,6 +191,13 @@ def eval_seeds(n, used) -> list:
     return seeds
 
 
+def denoiser_label(cfg) -> str:
+    """'unet 32-64-128' or 'mlp 256x3': the denoiser and its size, as the learning curve names its lines."""
+    if cfg.denoiser == "unet":
+        return "unet " + "-".join(str(c) for c in cfg.down_dims)
+    return f"mlp {cfg.width}x{cfg.depth}"
+
+
 def evaluate(args):
     from gib.diffusion import load_policy, resolve_device
 
@@ -236,7 +243,7 @@ def evaluate(args):
                eval_seeds=[int(seeds[0]), int(seeds[-1])], episode_env_seeds=[int(x) for x in seeds],
                mean_episode_steps=float(steps.mean()),
                wall_s=float(wall), policy=str(args.policy), ddim_steps=int(args.ddim_steps or policy.cfg.num_infer_steps),
-               train_steps=int(meta.get("steps", -1)), denoiser=str(policy.cfg.denoiser))
+               train_steps=int(meta.get("steps", -1)), denoiser=denoiser_label(policy.cfg))
     save_json(out, res)
     print(f"wrote {out}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, res["subtask_success"]))
           + f", full task {res['full_task_success']:.2f} over {args.episodes} episodes ({wall:.0f} s)")
@@ -391,7 +398,11 @@ def learning_curve(args):
             pts.append(dict(steps=n, mean=mean, lo=lo, hi=hi, per_seed=full.mean(1).tolist(), seeds=[r["seed"] for r in rs],
                             episodes=full.shape[1]))
         curves[key] = pts
-    default = "mlp" if any(k[0] == "mlp" for k in curves) else sorted(curves)[0][0]
+    from gib.diffusion import PolicyConfig
+
+    default = denoiser_label(PolicyConfig(obs_dim=0))
+    if not any(k[0] == default for k in curves):
+        default = sorted(curves)[0][0]
     plateau = {}
     for (den, m), pts in curves.items():
         best = max(pts, key=lambda p: p["mean"])
@@ -400,7 +411,7 @@ def learning_curve(args):
 
     plot_learning_curve(curves, default, chosen, out, METHOD_LABEL)
     for (den, m), pts in curves.items():
-        print(f"{den:5s} {m:8s} " + "  ".join(f"{p['steps']}: {p['mean']:.2f} [{p['lo']:.2f}, {p['hi']:.2f}]"
+        print(f"{den:15s} {m:8s} " + "  ".join(f"{p['steps']}: {p['mean']:.2f} [{p['lo']:.2f}, {p['hi']:.2f}]"
                                              for p in pts) + f"  -> plateau from {plateau[(den, m)]}")
     print(f"smallest budget on the plateau of every {default} curve: {chosen} steps")
     print(f"wrote {out}")

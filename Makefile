@@ -91,13 +91,11 @@ rho-sweep: $(VENV)/.installed
 # On collection seed LC_COLLECT (not the default data's 0), so the budget is not chosen on the
 # data the table reports. One policy per (denoiser, mask, budget, seed): the cosine schedule
 # depends on the budget, so a longer run's early checkpoint is not a shorter run.
-LC_COLLECT      ?= 1
-LC_MASKS        ?= oracle all
-LC_SEEDS        ?= 0 1 2
-LC_BUDGETS      ?= 400 1000 2000 4000
-LC_DENOISERS    ?= mlp
-LC_UNET_BUDGETS ?= 1000 2000
-LC_UNET_SEEDS   ?= 0
+LC_COLLECT   ?= 1
+LC_MASKS     ?= oracle all
+LC_SEEDS     ?= 0 1
+LC_BUDGETS   ?= 300 600 1500 3000
+LC_DENOISERS ?= unet
 LC := lc
 
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
@@ -114,14 +112,12 @@ $(LC)/data/mask_%.npz: $(LC)/data/demos.hdf5 $(LC)/data/bed.npz $(LC)/data/segme
 define LC_RULES
 $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt: $(LC)/data/mask_$(2).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(LC)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) \
-	    --denoiser $(1) --steps $(4) $(if $(filter unet,$(1)),--batch-size 128,) --out $$@
+	    --denoiser $(1) --steps $(4) --out $$@
 $(LC)/results/eval_$(1)_$(2)_n$(4)_s$(3).json: $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 LC_EVALS :=
-$(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),\
-  $(foreach s,$(if $(filter unet,$(d)),$(LC_UNET_SEEDS),$(LC_SEEDS)),\
-  $(foreach n,$(if $(filter unet,$(d)),$(LC_UNET_BUDGETS),$(LC_BUDGETS)),\
+$(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),$(foreach n,$(LC_BUDGETS),\
   $(eval $(call LC_RULES,$(d),$(m),$(s),$(n)))\
   $(eval LC_EVALS += $(LC)/results/eval_$(d)_$(m)_n$(n)_s$(s).json)))))
 

@@ -7,9 +7,10 @@ laptop CPU, but keeps the parts that make it a Diffusion Policy:
   * a denoiser eps_theta over an action chunk, conditioned by FiLM on the
     observation features (observation horizon To = 2, prediction horizon Tp = 16,
     the first Ta = 8 actions after the current step are executed). The default
-    is a residual MLP over the flattened chunk (`MLPDenoiser`), which learns this
-    task as well as the paper's 1-D temporal convolutional U-Net
-    (`ConditionalUnet1D`, `--denoiser unet`) at a fraction of its CPU cost;
+    is Diffusion Policy's 1-D temporal convolutional U-Net (`ConditionalUnet1D`);
+    a residual MLP over the flattened chunk (`MLPDenoiser`, `--denoiser mlp`) costs
+    a quarter of its CPU time per step but, measured on this task, learns far less
+    per step and per CPU-minute (README, "Training budget");
   * DDPM training with K = 100 noising steps and epsilon prediction;
   * an exponential moving average (EMA) of the weights, used for inference;
   * a few-step DDIM sampler (deterministic, eta = 0) for inference;
@@ -47,7 +48,7 @@ class PolicyConfig:
     action_horizon: int = 8      # Ta (executed per network call)
     num_noise_steps: int = 100   # K, the DDPM noising steps (not the gradient steps of 05's --steps)
     num_infer_steps: int = 10    # DDIM steps at inference
-    denoiser: str = "mlp"        # "mlp" (MLPDenoiser, the default) or "unet" (ConditionalUnet1D)
+    denoiser: str = "unet"       # "unet" (ConditionalUnet1D, the default) or "mlp" (MLPDenoiser)
     width: int = 256             # mlp: hidden width
     depth: int = 3               # mlp: residual blocks
     down_dims: tuple = (32, 64, 128)  # unet: channel widths per level

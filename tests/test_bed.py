@@ -195,10 +195,9 @@ def test_deterministic_for_a_seed(bed, tmp_path, synth_h5):
     b, _, _ = run(bed, tmp_path / "b", synth_h5, "--epochs", "80", "--seed", "3")
     c, _, _ = run(bed, tmp_path / "c", synth_h5, "--epochs", "80", "--seed", "4", "--figures", "")
     assert not (tmp_path / "c" / "figs").exists()          # '' skips the figures
-    for key in set(a) - {"run_id"}:
-        np.testing.assert_array_equal(a[key], b[key])
-    assert a["run_id"] != b["run_id"]                      # the run id names the run, not the result
-    assert not np.allclose(a["z"], c["z"])
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])      # the run id too: a hash of w, z and the settings
+    assert not np.allclose(a["z"], c["z"]) and a["run_id"] != c["run_id"]
 
 
 def test_image_dataset(bed, tmp_path):

@@ -319,11 +319,11 @@ def test_learning_curve_figure_and_plateau_rule(stage, tmp_path, capsys):
         for n, r in zip((1000, 2000, 4000, 8000), rates):
             for s in range(3):
                 fake_eval(d / f"eval_{m}_n{n}_s{s}.json", m, s, [1.0, 1.0, 1.0], r, episodes=E,
-                          per_episode=np.arange(E) < r * E, train_steps=n, denoiser="mlp")
+                          per_episode=np.arange(E) < r * E, train_steps=n, denoiser="unet 32-64-128")
     out = tmp_path / "lc.png"
     res = ev.main(ev.build_parser().parse_args(["--learning-curve", str(d), "--out", str(out)]))
     assert res["chosen"] == 4000
-    assert "smallest budget on the plateau of every mlp curve: 4000 steps" in capsys.readouterr().out
+    assert "smallest budget on the plateau of every unet 32-64-128 curve: 4000 steps" in capsys.readouterr().out
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
