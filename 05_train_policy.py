@@ -165,9 +165,9 @@ def main(args):
     M = len(obs_rows)
     gen = torch.Generator(device=device).manual_seed(args.seed)
     opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6)
-    # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 at the last step. The decay
-    # matters: with a constant rate the weights keep moving and their EMA (an average of weights that
-    # drift apart) denoises far worse than the weights it averages (measured: 50x the loss at k = 0).
+    # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 at the last step. (A
+    # constant rate was tried, so that one long run would give the whole learning curve; in one such
+    # run the EMA weights stopped denoising, see README "Training budget".)
     warm = min(args.warmup, args.steps // 10)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda n: min(1.0, (n + 1) / (warm + 1)) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))

@@ -36,7 +36,7 @@ EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 
 # ---- the pipeline ---------------------------------------------------------
 data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --n-expert 40 --n-lay 30 --seed 0 --obs lowdim --out $@
+	$(PY) 01_collect.py --out $@  # 01's defaults: 40 expert + 30 lay demos, seed 0, low-dim
 
 data/bed.npz: data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0
@@ -99,7 +99,7 @@ LC_DENOISERS ?= unet
 LC := lc
 
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --n-expert 40 --n-lay 30 --seed $(LC_COLLECT) --obs lowdim --out $@ --figures ""
+	$(PY) 01_collect.py --seed $(LC_COLLECT) --out $@ --figures ""
 $(LC)/data/bed.npz: $(LC)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0 --figures ""
 $(LC)/data/segments.npz: $(LC)/data/demos.hdf5 03_segment.py
