@@ -65,8 +65,12 @@ def test_normalizer_maps_range_to_minus_one_one_and_back():
     np.testing.assert_allclose(n2.normalize(x).numpy(), y.numpy())
 
 
-def test_network_output_shape_and_condition_changes_output():
-    cfg = PolicyConfig(obs_dim=5, action_dim=7, down_dims=(16, 32, 64))
+DENOISERS = [dict(denoiser="unet"), dict(denoiser="mlp", width=64, depth=2)]
+
+
+@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+def test_network_output_shape_and_condition_changes_output(den):
+    cfg = PolicyConfig(obs_dim=5, action_dim=7, down_dims=(16, 32, 64), **den)
     pol = DiffusionPolicy(cfg, Normalizer(torch.zeros(5), torch.ones(5)), Normalizer(-torch.ones(7), torch.ones(7)))
     x = torch.randn(3, 16, 7)
     k = torch.tensor([0, 50, 99])
@@ -75,11 +79,12 @@ def test_network_output_shape_and_condition_changes_output():
     assert not torch.allclose(out, pol.net(x, k, torch.ones(3, 10)))  # FiLM conditioning is wired in
 
 
-def test_sampler_recovers_two_modes_of_a_1d_action_distribution():
+@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+def test_sampler_recovers_two_modes_of_a_1d_action_distribution(den):
     """Actions are +0.6 or -0.6 (50/50) for the same observation: a regressor would predict ~0,
     the diffusion sampler must produce both modes and (almost) nothing in between."""
     torch.manual_seed(0)
-    cfg = PolicyConfig(obs_dim=1, action_dim=1, pred_horizon=8, down_dims=(16, 32), num_infer_steps=10)
+    cfg = PolicyConfig(obs_dim=1, action_dim=1, pred_horizon=8, down_dims=(16, 32), num_infer_steps=10, **den)
     g = torch.Generator().manual_seed(0)
     n = 4096
     sign = torch.where(torch.rand(n, generator=g) < 0.5, -1.0, 1.0)
@@ -105,8 +110,9 @@ def test_sampler_recovers_two_modes_of_a_1d_action_distribution():
     assert (torch.sign(a) == torch.sign(a[:, :1])).float().mean().item() > 0.95
 
 
-def test_zero_weight_sample_contributes_no_gradient():
-    cfg = PolicyConfig(obs_dim=4, action_dim=7, down_dims=(16, 32))
+@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+def test_zero_weight_sample_contributes_no_gradient(den):
+    cfg = PolicyConfig(obs_dim=4, action_dim=7, down_dims=(16, 32), **den)
     pol = DiffusionPolicy(cfg, Normalizer(torch.zeros(4), torch.ones(4)), Normalizer(-torch.ones(7), torch.ones(7)))
     obs, act = torch.randn(4, 2, 4), torch.randn(4, 16, 7)
 
@@ -141,10 +147,11 @@ def test_ema_warmup_and_tracking():
     assert e.decay() == pytest.approx(0.999)
 
 
-def test_checkpoint_round_trip(tmp_path):
+@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+def test_checkpoint_round_trip(tmp_path, den):
     from gib.io import save_torch
 
-    cfg = PolicyConfig(obs_dim=3, down_dims=(16, 32))
+    cfg = PolicyConfig(obs_dim=3, down_dims=(16, 32), **den)
     pol = DiffusionPolicy(cfg, Normalizer(torch.zeros(3), torch.ones(3) * 2), Normalizer(-torch.ones(7), torch.ones(7)))
     ema = EMA(pol)
     with torch.no_grad():
