@@ -403,19 +403,27 @@ def learning_curve(args):
     default = denoiser_label(PolicyConfig(obs_dim=0))
     if not any(k[0] == default for k in curves):
         default = sorted(curves)[0][0]
-    plateau = {}
+    # A budget is on the plateau when its interval holds the best point's mean. When only the largest
+    # budget measured qualifies, the curve is still rising there: the plateau was not reached.
+    plateau, reached = {}, {}
     for (den, m), pts in curves.items():
         best = max(pts, key=lambda p: p["mean"])
         plateau[(den, m)] = min(p["steps"] for p in pts if p["lo"] <= best["mean"] <= p["hi"])
+        reached[(den, m)] = len(pts) > 1 and plateau[(den, m)] < pts[-1]["steps"]
     chosen = max(v for (den, _), v in plateau.items() if den == default)
+    all_reached = all(r for (den, _), r in reached.items() if den == default)
 
-    plot_learning_curve(curves, default, chosen, out, METHOD_LABEL)
+    plot_learning_curve(curves, default, chosen, all_reached, out, METHOD_LABEL)
     for (den, m), pts in curves.items():
         print(f"{den:15s} {m:8s} " + "  ".join(f"{p['steps']}: {p['mean']:.2f} [{p['lo']:.2f}, {p['hi']:.2f}]"
-                                             for p in pts) + f"  -> plateau from {plateau[(den, m)]}")
-    print(f"smallest budget on the plateau of every {default} curve: {chosen} steps")
+                                             for p in pts)
+              + (f"  -> plateau from {plateau[(den, m)]}" if reached[(den, m)] else "  -> plateau not reached"))
+    if all_reached:
+        print(f"smallest budget on the plateau of every {default} curve: {chosen} steps")
+    else:
+        print(f"plateau not reached by every {default} curve within the budgets measured (largest: {chosen} steps)")
     print(f"wrote {out}")
-    return dict(curves={f"{k[0]}/{k[1]}": v for k, v in curves.items()}, chosen=chosen)
+    return dict(curves={f"{k[0]}/{k[1]}": v for k, v in curves.items()}, chosen=chosen, reached=all_reached)
 
 
 RHO_FILE = re.compile(r"eval_gib_rho(\d+)_s(\d+)\.json$")

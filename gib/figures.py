@@ -479,13 +479,14 @@ def plot_success(agg, names, path, eps, labels, paired_difference, ref="gib"):
     save_figure(fig, path)
 
 
-def plot_learning_curve(curves, default, chosen, out, labels):
+def plot_learning_curve(curves, default, chosen, reached, out, labels):
     """06 --learning-curve: full-task success against training steps, one line per (denoiser, mask),
-    mean and 95% interval; the chosen default budget as a dotted line."""
+    mean and 95% interval, a dot per seed; the chosen budget as a dotted line."""
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     colors = {"oracle": "#1f77b4", "all": "#ff7f0e"}
+    budgets = sorted({p["steps"] for pts in curves.values() for p in pts})
     for (den, m), pts in curves.items():
         x = np.array([p["steps"] for p in pts])
         y = np.array([p["mean"] for p in pts])
@@ -494,18 +495,23 @@ def plot_learning_curve(curves, default, chosen, out, labels):
         ax.errorbar(x, y, yerr=err, ls=ls, marker="o", capsize=3, color=colors.get(m),
                     label=f"{labels.get(m, m)}, {den} denoiser")
         for p in pts:
-            ax.plot(np.full(len(p["per_seed"]), p["steps"]), p["per_seed"], ".", color=colors.get(m, "k"), ms=3, alpha=0.6)
+            ax.plot(np.full(len(p["per_seed"]), p["steps"]), p["per_seed"], ".", color=colors.get(m, "k"), ms=4, alpha=0.7)
     ax.axvline(chosen, color="gray", ls=":", lw=1.2)
-    ax.text(chosen, 0.02, f" default budget\n {chosen} steps", fontsize=8, color="gray")
+    note = f"smallest budget on the plateau:\n{chosen} steps" if reached else \
+        f"plateau not reached:\nstill rising at {chosen} steps"
+    ax.text(0.02, 0.97, note, transform=ax.transAxes, fontsize=8, color="0.3", va="top")
     ax.set_xscale("log")
+    ax.set_xticks(budgets)
+    ax.set_xticklabels([str(b) for b in budgets])
+    ax.minorticks_off()
     ax.set_xlabel("training budget (gradient steps)")
     ax.set_ylabel("full-task success")
     eps = sorted({p["episodes"] for pts in curves.values() for p in pts})
-    ax.set_title(f"Learning curve (mean and 95% CI over seeds and {'/'.join(map(str, eps))} episodes; dots: seeds)",
+    ax.set_title(f"Learning curve (mean and 95% CI over seeds and {'/'.join(map(str, eps))} paired episodes; dots: seeds)",
                  fontsize=9)
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="center left")
     save_figure(fig, out)
 
 

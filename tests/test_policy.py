@@ -322,8 +322,15 @@ def test_learning_curve_figure_and_plateau_rule(stage, tmp_path, capsys):
                           per_episode=np.arange(E) < r * E, train_steps=n, denoiser="unet 32-64-128")
     out = tmp_path / "lc.png"
     res = ev.main(ev.build_parser().parse_args(["--learning-curve", str(d), "--out", str(out)]))
-    assert res["chosen"] == 4000
+    assert res["chosen"] == 4000 and res["reached"]
     assert "smallest budget on the plateau of every unet 32-64-128 curve: 4000 steps" in capsys.readouterr().out
+    # a curve still rising at its largest budget has not reached its plateau, whatever the rule picks
+    for s in range(3):
+        fake_eval(d / f"eval_oracle_n16000_s{s}.json", "oracle", s, [1.0, 1.0, 1.0], 1.0, episodes=E,
+                  per_episode=np.ones(E), train_steps=16000, denoiser="unet 32-64-128")
+    res = ev.main(ev.build_parser().parse_args(["--learning-curve", str(d), "--out", str(out)]))
+    assert res["chosen"] == 16000 and not res["reached"]
+    assert "plateau not reached" in capsys.readouterr().out
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
