@@ -346,8 +346,7 @@ def summarize(args):
     if not files:
         raise UserError(f"no {d}/eval_*_s*.json found: run 06_eval.py --policy runs/policy_<m>_s<s>.pt first")
     table_path = d / "table.md"
-    check_writable(table_path)
-    check_writable(args.figure)
+    check_paths({f.name: f for f in files}, {"table": table_path, "--figure": args.figure})
     rows = load_results(files)
     names = rows[0].get("subtask_names", list(SUBTASK_NAMES))
     agg = aggregate(rows)

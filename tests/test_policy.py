@@ -285,6 +285,16 @@ def test_summary_table_format(stage, tmp_path):
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_summary_figure_never_overwrites_an_evaluation(stage, tmp_path):
+    ev = stage("06_eval")
+    d = tmp_path / "results"
+    fake_eval(d / "eval_gib_s0.json", "gib", 0, [0.9, 0.8, 0.7], 0.6)
+    before = (d / "eval_gib_s0.json").read_bytes()
+    with pytest.raises(UserError, match="eval_gib_s0.json"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--figure", str(d / "eval_gib_s0.json")]))
+    assert (d / "eval_gib_s0.json").read_bytes() == before and not (d / "table.md").exists()
+
+
 def test_paired_bootstrap_known_answers():
     from gib.stats import paired_bootstrap_diff
 
