@@ -41,8 +41,8 @@ from tqdm import tqdm
 
 from gib.diffusion import flat_obs
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
-from gib.io import SUBTASK_NAMES, UserError, atomic_path, check_writable, require_file, run_cli, save_json
-from gib.io import check_paths, require_finite
+from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, check_writable, require_file, require_finite,
+                    run_cli, save_json)
 
 EVAL_SEED_BASE = 10_000
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
