@@ -398,10 +398,10 @@ def main(args):
     metrics = report(data, w, w_binary)
 
     # the pair bed.npz + bed.pt shares one run id; both are checked finite before either is written.
-    # The id is a hash of what the run produced (w, z) and its settings (the arguments but the output
+    # The id is a hash of what the run produced (w, z) and its settings (the arguments but the file
     # paths), so it is deterministic for a --seed (same bytes on a rerun) and differs between any two
     # runs whose results differ.
-    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("out", "figures"))
+    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("data", "out", "figures"))
     run_id = hashlib.sha256(w.tobytes() + z.tobytes() + repr(settings).encode()).hexdigest()[:32]
     arrays = dict(demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
                   episode_ends=data["ends"].astype(np.int64), run_id=np.array(run_id))

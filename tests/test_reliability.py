@@ -501,13 +501,20 @@ def test_bed_pair_carries_one_run_id_and_load_bed_encoder_checks_it(ws):
     load_bed_encoder(ws / "alone.pt")
 
 
-def test_two_runs_of_02_give_two_run_ids(workspace, tmp_path):
+def test_run_id_is_the_same_for_a_rerun_and_differs_between_runs(workspace, tmp_path):
+    """The id is a hash of w, z and the settings: a rerun of the workspace's 02 (same data, seed and
+    settings, another --out) gives the same id, another seed a different one; so a bed.pt of another
+    run never passes for this bed.npz's."""
     s = load_stage("02_bed")
-    s.main(s.build_parser().parse_args(["--data", str(workspace / "demos.hdf5"), "--out", str(tmp_path / "b.npz"),
-                                        *FAST_BED]))
     from gib.nets import bed_npz_run_id
 
-    assert bed_npz_run_id(tmp_path / "b.npz") != bed_npz_run_id(workspace / "bed.npz")
+    s.main(s.build_parser().parse_args(["--data", str(workspace / "demos.hdf5"), "--out", str(tmp_path / "b.npz"),
+                                        *FAST_BED]))
+    assert bed_npz_run_id(tmp_path / "b.npz") == bed_npz_run_id(workspace / "bed.npz")
+    seed = int(FAST_BED[FAST_BED.index("--seed") + 1]) if "--seed" in FAST_BED else 0
+    s.main(s.build_parser().parse_args(["--data", str(workspace / "demos.hdf5"), "--out", str(tmp_path / "c.npz"),
+                                        *FAST_BED, "--seed", str(seed + 1)]))
+    assert bed_npz_run_id(tmp_path / "c.npz") != bed_npz_run_id(workspace / "bed.npz")
 
 
 # ----------------------------------------------------------------------------
