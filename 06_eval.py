@@ -370,15 +370,15 @@ def learning_curve(args):
     """Plot DIR/eval_*.json (each with train_steps, denoiser) as full-task success against training
     steps, one line per (denoiser, mask), mean and 95% bootstrap interval over seeds and episodes; and
     name the smallest budget on the plateau: the smallest whose interval holds the best point's mean,
-    for every line of the default denoiser."""
+    for every line of the default denoiser (or say that the plateau was not reached)."""
     from gib.stats import bootstrap_mean
 
     d = Path(args.learning_curve)
     files = sorted(d.glob("eval_*.json")) if d.is_dir() else []
     if not files:
-        raise UserError(f"no {d}/eval_*.json found: run make learning-curve (or 05 --snapshots, then 06) first")
+        raise UserError(f"no {d}/eval_*.json found: run make learning-curve (or 05 --steps N, then 06, per budget) first")
     out = args.out or "figures/learning_curve.png"
-    check_writable(out)
+    check_paths({f.name: f for f in files}, {"--out": out})
     rows = load_results(files)
     by = {}
     for r in rows:
@@ -434,7 +434,7 @@ def rho_sweep(args):
     if not files:
         raise UserError(f"no {d}/eval_gib_rho<r>_s<s>.json found: run make rho-sweep (or 04-06 per rho) first")
     out = args.out or "figures/rho_sweep.png"
-    check_writable(out)
+    check_paths({f.name: f for f in files}, {"--out": out})
     rows = load_results(files)
     by = {}
     for f, r in zip(files, rows):
