@@ -4,28 +4,33 @@ Paper: "Experiments and Results" -> "Simulation Results" (Table I), "Real-World
 Results" (Table II: success of each subtask and of the full task), "Tuning
 Hyperparameter rho" (Fig. 5).
 
-Three modes:
-  evaluate   --policy runs/policy_<m>_s<s>.pt --episodes 50 --out results/eval_<m>_s<s>.json
-             Batched rollouts: all episodes' environments step in one process and the
-             network is called once per action chunk for all of them. Evaluation seeds
-             are 10_000 + episode, checked to be disjoint from the collection seeds.
+Four modes:
+  evaluate   --policy runs/policy_<m>_s<s>.pt --episodes 100 --out results/eval_<m>_s<s>.json
+             Batched, paired rollouts: episode e starts from env seed 10_000 + e (skipping
+             collection seeds) and draws its sampler noise from its own generator, and the
+             network is called on blocks of EVAL_BLOCK rows, so every policy meets the same
+             starts and noise and an episode's outcome does not depend on --episodes.
              A subtask counts only in order: pick; place after pick; close after place.
              The full task is the environment's success (pick, place, drawer shut over the
              released broccoli). --video PATH.gif also records episode 0.
   summarize  --summarize results/   -> results/table.md (methods x subtasks, mean +- std over
-             seeds, number of seeds) and figures/success.png
+             seeds, each seed, GiB minus each method with a 95% paired bootstrap interval
+             over seeds and episodes) and figures/success.png
   rho sweep  --rho-sweep results/rho/ --out figures/rho_sweep.png  (evals named
              eval_gib_rho<r>_s<s>.json): full-task success against rho
+  learning   --learning-curve lc/results/ --out figures/learning_curve.png: full-task success
+             against training steps, and the smallest budget on the plateau (if reached)
 
 Reads:  runs/policy_*.pt (05_train_policy.py) or results/*.json (this stage)
 Writes: results/eval_<method>_s<seed>.json, results/table.md, figures/success.png,
-        figures/rho_sweep.png, optionally a GIF
+        figures/rho_sweep.png, figures/learning_curve.png, optionally a GIF
 
 Examples:
-    python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 50 --out results/eval_gib_s0.json
+    python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 100 --out results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 4 --out /tmp/e.json --video figures/rollout_gib.gif
     python 06_eval.py --summarize results/
     python 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
+    python 06_eval.py --learning-curve lc/results/ --out figures/learning_curve.png
 """
 from __future__ import annotations
 
