@@ -31,14 +31,12 @@ import torch
 from tqdm import tqdm
 
 from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
-from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, check_writable, demo_starts, load_demos,
+from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, load_demos,
                     load_npz, run_cli, save_torch, seed_everything)
 
 DEFAULT_STEPS = 3000
+DEFAULTS = PolicyConfig(obs_dim=0)  # the policy's hyperparameters, documented once in gib/diffusion.py
 MASK_KEYS = ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho")
-
-
-DEFAULTS = PolicyConfig(obs_dim=0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,8 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mask", default="data/mask_gib.npz", help="mask from 04_score.py (its step_weight = beta per step)")
     p.add_argument("--seed", type=int, default=0, help="training seed (init, batches, noise)")
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
-                   help="number of gradient steps (the default is the smallest budget on the plateau of "
-                        "figures/learning_curve.png)")
+                   help="number of gradient steps (the default is the largest budget of figures/learning_curve.png, "
+                        "where success is still rising: not a plateau budget)")
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (linear warm-up, then cosine decay to 0)")
     p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps (at most --steps/10)")
@@ -132,8 +130,7 @@ def load_training_data(args):
 
 def main(args):
     check_args(args)
-    check_paths({"--data": args.data, "--mask": args.mask}, {"--out": args.out})
-    check_writable(args.out)
+    check_paths({"--data": args.data, "--mask": args.mask}, {"--out": args.out})  # also checks it is writable
     seed_everything(args.seed)
     torch.set_num_threads(max(1, args.threads))
     device = resolve_device(args.device)

@@ -46,7 +46,7 @@ from tqdm import tqdm
 
 from gib.diffusion import flat_obs
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
-from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, check_writable, require_file, require_finite,
+from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, require_file, require_finite,
                     run_cli, save_json)
 
 EVAL_SEED_BASE = 10_000
@@ -229,9 +229,7 @@ def evaluate(args):
         raise UserError(f"{args.policy} was trained on env {meta.get('env_args', {}).get('env_name')!r}, "
                         "not the GiBDrawer task of 01_collect.py: only policies trained on its data can be rolled out")
     out = args.out or f"results/eval_{meta['mask_method']}_s{meta['seed']}.json"
-    check_writable(out)
-    if args.video:
-        check_writable(args.video)
+    check_paths({"--policy": args.policy}, {"--out": out, "--video": args.video})  # the default --out too
     max_steps = args.max_steps if args.max_steps is not None else int(meta.get("step_limit", 400))
     # evaluation seeds: disjoint from the seeds of the collected demonstrations
     seeds = eval_seeds(args.episodes, {int(s) for s in meta.get("collection_seeds", [])})
@@ -275,6 +273,17 @@ def load_results(files):
         r["_file"] = str(f)
         rows.append(r)
     return rows
+
+
+def eval_files(folder, pattern, out, fix, name_re=None):
+    """The evaluations DIR/pattern (names matching name_re, if given), and the figure path `out`,
+    checked to be none of them. A one-line error when there are none."""
+    d = Path(folder)
+    files = sorted(f for f in d.glob(pattern) if name_re is None or name_re.search(f.name)) if d.is_dir() else []
+    if not files:
+        raise UserError(f"no {d}/{pattern} found: {fix}")
+    check_paths({f.name: f for f in files}, {"--out": out})
+    return files, out
 
 
 def method_sort_key(m):
@@ -378,12 +387,8 @@ def learning_curve(args):
     for every line of the default denoiser (or say that the plateau was not reached)."""
     from gib.stats import bootstrap_mean
 
-    d = Path(args.learning_curve)
-    files = sorted(d.glob("eval_*.json")) if d.is_dir() else []
-    if not files:
-        raise UserError(f"no {d}/eval_*.json found: run make learning-curve (or 05 --steps N, then 06, per budget) first")
-    out = args.out or "figures/learning_curve.png"
-    check_paths({f.name: f for f in files}, {"--out": out})
+    files, out = eval_files(args.learning_curve, "eval_*.json", args.out or "figures/learning_curve.png",
+                            "run make learning-curve (or 05 --steps N, then 06, per budget) first")
     rows = load_results(files)
     by = {}
     for r in rows:
@@ -434,12 +439,8 @@ RHO_FILE = re.compile(r"eval_gib_rho(\d+)_s(\d+)\.json$")
 
 
 def rho_sweep(args):
-    d = Path(args.rho_sweep)
-    files = sorted(f for f in d.glob("eval_gib_rho*_s*.json") if RHO_FILE.search(f.name)) if d.is_dir() else []
-    if not files:
-        raise UserError(f"no {d}/eval_gib_rho<r>_s<s>.json found: run make rho-sweep (or 04-06 per rho) first")
-    out = args.out or "figures/rho_sweep.png"
-    check_paths({f.name: f for f in files}, {"--out": out})
+    files, out = eval_files(args.rho_sweep, "eval_gib_rho*_s*.json", args.out or "figures/rho_sweep.png",
+                            "run make rho-sweep (or 04-06 per rho) first", RHO_FILE)
     rows = load_results(files)
     by = {}
     for f, r in zip(files, rows):

@@ -246,7 +246,7 @@ class MLPDenoiser(nn.Module):
     The chunk keeps its temporal structure only through the data: a chunk is one vector.
     """
 
-    def __init__(self, action_dim, pred_horizon, cond_dim, width=512, depth=4, step_emb_dim=64):
+    def __init__(self, action_dim, pred_horizon, cond_dim, width=256, depth=3, step_emb_dim=64):
         super().__init__()
         self.Tp, self.Da = pred_horizon, action_dim
         self.step_emb = nn.Sequential(SinusoidalEmbedding(step_emb_dim), nn.Linear(step_emb_dim, 4 * step_emb_dim),

@@ -188,7 +188,7 @@ def file_as_folder(ws):
 
 
 def nothing(ws):
-    pass
+    """No tampering: the workspace as made (for cases whose bad input is a flag alone)."""
 
 
 D = ["--data", "demos.hdf5"]
