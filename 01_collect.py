@@ -43,7 +43,8 @@ from tqdm import tqdm
 
 from gib import robot
 from gib.env import DrawerEnv
-from gib.io import IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_paths, check_range, run_cli, signal_bounds
+from gib.io import (IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_paths, check_range, is_lay, run_cli,
+                    signal_bounds)
 
 # Deviation: the paper's lay users are people with a SpaceMouse whose errors "arose naturally" and
 # are not catalogued; here scripted lay users make these six kinds, chosen from what non-expert
@@ -99,6 +100,41 @@ def lay_style(rng) -> Style:
     s.grasp_wait += int(rng.integers(1, 5))
     s.release_wait += int(rng.integers(1, 4))
     return s
+
+
+# ---- the crowd (--config crowd): one expert and five lay users, as in the paper's study -------
+# Deviation: the paper does not describe its users' habits or how often each erred; these ranges
+# are ours. A user's habits are drawn once (lay_style), each demo varies a little around them,
+# and errors are drawn per subtask from the user's own propensity.
+CROWD_ERROR_KINDS = {  # as ERROR_KINDS, plus a hesitation during transport (cycled, so kinds stay balanced)
+    0: ["missed_grasp", "pushed_object", "missed_grasp", "pushed_object", "hesitation"],
+    1: ["dropped", "placed_outside", "dropped", "placed_outside", "hesitation"],
+    2: ["partial_close", "partial_close", "hesitation"],
+}
+
+
+@dataclass
+class LayUser:
+    name: str           # the demos' `operator`: "lay_1" ... "lay_5"
+    habits: Style       # persistent: drawn once per user
+    propensity: float   # chance of an error in each subtask of one demo
+
+
+def crowd_users(n_users, error_rate, rng):
+    """Draw each lay user's habits and error propensity (mean propensity = error_rate)."""
+    return [LayUser(f"lay_{u + 1}", lay_style(rng), float(np.clip(error_rate * rng.uniform(0.5, 1.5), 0, 0.95)))
+            for u in range(n_users)]
+
+
+def user_style(user: LayUser, rng) -> Style:
+    """One demo of `user`: the user's habits plus small per-demo variation."""
+    h = user.habits
+    return Style(speed=h.speed * rng.uniform(0.95, 1.05), approach_h=h.approach_h + rng.uniform(-0.005, 0.005),
+                 carry_h=h.carry_h + rng.uniform(-0.005, 0.005), noise=h.noise * rng.uniform(0.9, 1.1),
+                 grasp_wait=max(2, h.grasp_wait + int(rng.integers(-1, 2))),
+                 release_wait=max(2, h.release_wait + int(rng.integers(-1, 2))),
+                 place_dx=h.place_dx + rng.uniform(-0.003, 0.003), place_dy=h.place_dy + rng.uniform(-0.005, 0.005),
+                 push_z=h.push_z + rng.uniform(-0.002, 0.002))
 
 
 # Deviation: the demonstrators are scripted and read the simulator state (a person reads the scene).
@@ -456,10 +492,35 @@ def lay_plan(n_lay, rng):
     return plan
 
 
+def crowd_plan(users, n_lay, rng):
+    """(user, errors, stop_after) for each of n_lay crowd demos, split as evenly as possible over the users.
+
+    Each subtask of a demo is bad with the user's propensity p: so some demos are error-free,
+    most of the rest have one bad subtask and a few two (a third is dropped at random: nobody
+    botches all three). Incomplete demos stop after their bad subtask, as in lay_plan.
+    """
+    counters = {j: int(rng.integers(len(k))) for j, k in CROWD_ERROR_KINDS.items()}
+    plan = []
+    for u, user in enumerate(users):
+        for _ in range(n_lay // len(users) + (u < n_lay % len(users))):
+            bad = [j for j in range(3) if rng.random() < user.propensity]
+            if len(bad) == 3:
+                bad.pop(int(rng.integers(3)))
+            errors = {}
+            for j in bad:
+                errors[j] = CROWD_ERROR_KINDS[j][counters[j] % len(CROWD_ERROR_KINDS[j])]
+                counters[j] += 1
+            stop_after = 3
+            if bad and max(bad) < 2 and rng.random() < 0.3:
+                stop_after = max(bad) + 1
+            plan.append((user, errors, stop_after))
+    return plan
+
+
 # ----------------------------------------------------------------------------
 # writing
 # ----------------------------------------------------------------------------
-def write_hdf5(path, demos, env_args):
+def write_hdf5(path, demos, env_args, users=()):
     import h5py
 
     with atomic_path(path) as tmp:
@@ -468,6 +529,9 @@ def write_hdf5(path, demos, env_args):
             data.attrs["total"] = int(sum(d["T"] for d in demos))
             data.attrs["env_args"] = json.dumps(env_args)
             data.attrs["subtask_names"] = json.dumps(SUBTASK_NAMES)
+            if users:  # the crowd's users: their habits and error propensity (absent in the expert-rich set)
+                data.attrs["lay_users"] = json.dumps({u.name: dict(propensity=u.propensity, **vars(u.habits))
+                                                      for u in users})
             for i, d in enumerate(demos):
                 g = data.create_group(f"demo_{i}")
                 g.attrs["num_samples"] = int(d["T"])
@@ -489,19 +553,47 @@ def write_hdf5(path, demos, env_args):
             m.create_dataset("expert", data=np.array([f"demo_{i}" for i, d in enumerate(demos)
                                                       if d["operator"] == "expert"], dtype="S"))
             m.create_dataset("lay", data=np.array([f"demo_{i}" for i, d in enumerate(demos)
-                                                   if d["operator"] == "lay"], dtype="S"))
+                                                   if is_lay(d["operator"])], dtype="S"))
+            for u in users:  # robomimic filter keys per lay user: mask/lay_1 ... mask/lay_5
+                m.create_dataset(u.name, data=np.array([f"demo_{i}" for i, d in enumerate(demos)
+                                                        if d["operator"] == u.name], dtype="S"))
 
 
 # ----------------------------------------------------------------------------
 # the stage
 # ----------------------------------------------------------------------------
+# Named data sets (make reproduce CONFIG=...); a flag given explicitly overrides its config's value.
+CONFIGS = {
+    # the paper's D12 counts: 40 expert + 30 lay demos from one pool of lay users, every lay demo
+    # with >= 1 bad subtask (the Mug-like case: the expert demos alone are plenty)
+    "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=0.0),
+    # the paper's study: one expert and five lay users with their own habits and error propensity;
+    # good data is scarce and errors arise among ordinary demos. Deviation: these counts are
+    # provisional (README, "Data sets"): the headroom study that is to choose them needs a converged
+    # policy, and has not run yet.
+    "crowd": dict(n_expert=10, n_lay=60, lay_users=5, error_rate=0.3),
+}
+
+
 def build_parser():
     p = argparse.ArgumentParser(
         description="Stage 01: collect expert and simulated lay-user demonstrations of the drawer task "
                     "into a robomimic-layout HDF5 (data/demos.hdf5).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--n-expert", type=int, default=40, help="number of expert demos (successful ones kept)")
-    p.add_argument("--n-lay", type=int, default=30, help="number of lay-user demos (each with >= 1 bad subtask)")
+    p.add_argument("--config", default="expert-rich", choices=sorted(CONFIGS),
+                   help="named data set: " + "; ".join(f"{k}: {v['n_expert']} expert + {v['n_lay']} lay demos"
+                                                       + (f" from {v['lay_users']} users" if v["lay_users"] else "")
+                                                       for k, v in CONFIGS.items()))
+    p.add_argument("--n-expert", type=int, default=None, help="number of expert demos (successful ones kept); "
+                                                              "None: --config's")
+    p.add_argument("--n-lay", type=int, default=None,
+                   help="number of lay-user demos; None: --config's. With --lay-users 0 each has >= 1 bad "
+                        "subtask; with users they are split evenly over them")
+    p.add_argument("--lay-users", type=int, default=None,
+                   help="lay users with persistent habits (operators lay_1 ...); 0: one pool 'lay' "
+                        "(the expert-rich generator); None: --config's")
+    p.add_argument("--error-rate", type=float, default=None,
+                   help="with --lay-users > 0: the users' mean chance of an error per subtask; None: --config's")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
     p.add_argument("--obs", default="lowdim", choices=["lowdim", "image"],
                    help="low-dim observations only, or also two camera streams (--image-size)")
@@ -512,11 +604,25 @@ def build_parser():
     return p
 
 
+def resolve_config(args):
+    """Fill the flags left at None from --config."""
+    cfg = CONFIGS[args.config]
+    for k in ("n_expert", "n_lay", "lay_users", "error_rate"):
+        if getattr(args, k, None) is None:
+            setattr(args, k, cfg[k])
+    return args
+
+
 def main(args):
+    resolve_config(args)
     if args.n_expert < 0 or args.n_lay < 0:
         raise UserError(f"--n-expert {args.n_expert} / --n-lay {args.n_lay}: counts must be >= 0")
     if args.n_expert + args.n_lay == 0:
         raise UserError("--n-expert and --n-lay are both 0: nothing to collect")
+    check_range("lay_users", args.lay_users, 0, 100)
+    if args.lay_users and args.n_lay < args.lay_users:
+        raise UserError(f"--n-lay {args.n_lay} is fewer than --lay-users {args.lay_users}: every user needs a demo")
+    check_range("error_rate", args.error_rate, 0.0, 0.95, what="a chance per subtask")
     check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
     check_range("seed", args.seed, 0, 2**32 - 1)
     figs = args.figures
@@ -525,7 +631,13 @@ def main(args):
 
     env = DrawerEnv(obs=args.obs, seed=args.seed, image_size=args.image_size)
     root = np.random.default_rng(args.seed)
-    plan = lay_plan(args.n_lay, np.random.default_rng(root.integers(2**31)))
+    plan_rng = np.random.default_rng(root.integers(2**31))
+    if args.lay_users:  # the crowd: users with habits; (user, errors, stop_after) per demo
+        users = crowd_users(args.lay_users, args.error_rate, plan_rng)
+        plan = crowd_plan(users, args.n_lay, plan_rng)
+    else:  # one pool of lay users (the expert-rich generator, unchanged)
+        users = []
+        plan = [(None, errors, stop_after) for errors, stop_after in lay_plan(args.n_lay, plan_rng)]
     ep_seeds = iter(root.integers(2**31, size=10 * (args.n_expert + args.n_lay) + 100))
     demos, expert_tries, expert_ok = [], 0, 0
     t0 = time.time()
@@ -545,23 +657,24 @@ def main(args):
         rec.update(operator="expert", good=np.ones(3, np.int64), errors=[""] * 3, seed=seed, events=demo.events)
         demos.append(rec)
         bar.update(1)
-    for errors, stop_after in plan:
+    for user, errors, stop_after in plan:
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
-        demo = Demonstrator(env, rng, lay_style(rng), errors=errors, stop_after=stop_after)
+        style = user_style(user, rng) if user else lay_style(rng)
+        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after)
         rec = record(env, demo, seed)
         good, errs = label(rec, demo)
-        rec.update(operator="lay", good=good, errors=errs, seed=seed, events=demo.events)
+        rec.update(operator=user.name if user else "lay", good=good, errors=errs, seed=seed, events=demo.events)
         demos.append(rec)
         bar.update(1)
     bar.close()
     elapsed = time.time() - t0
 
-    write_hdf5(args.out, demos, env.env_args())
+    write_hdf5(args.out, demos, env.env_args(), users)
 
     # ---- summary ---------------------------------------------------------
     steps = sum(d["T"] for d in demos)
-    lay = [d for d in demos if d["operator"] == "lay"]
+    lay = [d for d in demos if is_lay(d["operator"])]
     kinds = Counter(e for d in lay for e, g in zip(d["errors"], d["good"]) if g == 0)
     n_bad = sum(int((d["good"] == 0).sum()) for d in lay)
     n_never = sum(int((d["good"] == -1).sum()) for d in lay)
@@ -577,6 +690,14 @@ def main(args):
               f"{sum(d['success'] for d in lay)} of {len(lay)} finish the task; bad subtasks by kind:")
         for k, v in sorted(kinds.items()):
             print(f"    {k:16s} {v}")
+    for u in users:
+        mine = [d for d in lay if d["operator"] == u.name]
+        n_bad = [int((d["good"] == 0).sum()) for d in mine]
+        print(f"{u.name}: {len(mine)} demos, propensity {u.propensity:.2f}, speed {u.habits.speed * 1000:.1f} mm/step; "
+              f"error-free {n_bad.count(0)}, one bad subtask {n_bad.count(1)}, two {n_bad.count(2)}, "
+              f"{sum(d['success'] for d in mine)} finish")
+    n_good = sum(int((d["good"] == 1).all()) for d in demos)
+    print(f"demos with no bad subtask (the Oracle's 'Only Good'): {n_good} of {len(demos)}")
     if args.figures:
         from gib.figures import plot_collect_frames, plot_collect_paths
 

@@ -48,7 +48,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends,
+from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
                     load_demos, obs_keys_of, require_file, require_finite, run_cli, save_npz, save_torch,
                     seed_everything)
 from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
@@ -303,23 +303,43 @@ def path_indices(ends, T):
 # ----------------------------------------------------------------------------
 # the stage
 # ----------------------------------------------------------------------------
+def demo_groups(data):
+    """Each demo's group (report, figure): 'expert', 'lay, error-free', 'lay, bad subtask'; None: unknown."""
+    out = []
+    for op, g in zip(data["operator"], data["gt_good"]):
+        if op == "expert":
+            out.append("expert")
+        elif is_lay(op) and g is not None:
+            out.append("lay, bad subtask" if (np.asarray(g) == 0).any() else "lay, error-free")
+        else:
+            out.append("lay" if is_lay(op) else None)
+    return out
+
+
 def report(data, w, w_binary, log=print):
+    """Log the final w; measure w_binary = 0 against the demos that have a bad subtask (labels: measuring only)."""
     order = np.argsort(w, kind="stable")
     log("final w, sorted (name, operator, w, ground-truth errors):")
     for i in order:
         errs = data["gt_errors"][i]
         errs = ",".join(e for e in errs if e) if errs else ""
-        log(f"  {data['names'][i]:>9s}  {str(data['operator'][i]):6s}  w={w[i]:.3f}  {errs}")
-    ops = np.array([str(o) for o in data["operator"]])
+        log(f"  {data['names'][i]:>9s}  {str(data['operator'][i]):7s}  w={w[i]:.3f}  {errs}")
+    groups = np.array([str(g) for g in demo_groups(data)])
     metrics = dict(n_demos=len(w), n_rejected=int((w_binary == 0).sum()))
-    if set(ops) <= {"expert", "lay"} and (ops == "lay").any():
-        lay, rejected = ops == "lay", w_binary == 0
-        tp = int((lay & rejected).sum())
-        metrics.update(precision=tp / max(1, rejected.sum()), recall=tp / lay.sum(),
-                       expert_kept=float((w_binary[~lay] == 1).mean()) if (~lay).any() else float("nan"))
-        log(f"w_binary = 0 against lay demos: precision {metrics['precision']:.3f} "
-            f"({tp}/{rejected.sum()} rejected are lay), recall {metrics['recall']:.3f} "
-            f"({tp}/{lay.sum()} lay rejected); experts kept at w=1: {metrics['expert_kept']:.3f}")
+    bad = groups == "lay, bad subtask"
+    if set(groups) <= {"expert", "lay, bad subtask", "lay, error-free"} and bad.any():
+        rejected = w_binary == 0
+        tp = int((bad & rejected).sum())
+        metrics.update(precision=tp / max(1, rejected.sum()), recall=tp / bad.sum(),
+                       expert_kept=float((w_binary[groups == "expert"] == 1).mean()) if (groups == "expert").any()
+                       else float("nan"))
+        log(f"w_binary = 0 against demos with a bad subtask: precision {metrics['precision']:.3f} "
+            f"({tp}/{rejected.sum()} rejected have one), recall {metrics['recall']:.3f} "
+            f"({tp}/{bad.sum()} rejected); experts kept at w=1: {metrics['expert_kept']:.3f}")
+        free = groups == "lay, error-free"
+        if free.any():
+            metrics["error_free_lay_kept"] = float((w_binary[free] == 1).mean())
+            log(f"error-free lay demos kept at w=1: {metrics['error_free_lay_kept']:.3f} ({int(free.sum())} demos)")
     return metrics
 
 
@@ -416,7 +436,7 @@ def main(args):
     if figs:
         from gib.figures import plot_bed_loss, plot_bed_weights
 
-        plot_bed_weights(figs / "bed_weights.png", bed.hist_w, bed.hist_r, data["operator"], args.warmup,
+        plot_bed_weights(figs / "bed_weights.png", bed.hist_w, bed.hist_r, demo_groups(data), args.warmup,
                          args.size_weight, args.m)
         plot_bed_loss(figs / "bed_loss.png", bed.hist_terms, args.c, args.h, args.q, args.size_weight, args.warmup)
         written += [str(figs / "bed_weights.png"), str(figs / "bed_loss.png")]

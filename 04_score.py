@@ -10,7 +10,8 @@ d over its steps; the rho highest-scoring subtasks get beta_ij = 0, all others 1
 --method picks the mask (all applied the same way, as in the paper):
   gib             Eq. 4-6 + Eq. 2 (this file).
   all             keep every subtask ("All data").
-  oracle          keep only expert demos ("Oracle", "Only Good").
+  oracle          keep only the demos with no bad subtask ("Oracle", "Only Good"; in the
+                  expert-rich set these are the expert demos).
   oracle_subtask  drop exactly the ground-truth bad subtasks (GiB's upper bound; not in the paper).
   bed             drop every subtask of demos with w_binary = 0 (BED, stage 02).
   lof             LocalOutlierFactor per subtask, top rho dropped (gib/baselines.py).
@@ -39,15 +40,16 @@ Example:
 from __future__ import annotations
 
 import argparse
+import json
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, check_range, demo_starts,
-                    episode_ends, load_demos, load_npz, obs_keys_of, require_finite, run_cli, save_json, save_npz,
-                    seed_everything, subtask_rows)
+from gib.io import (LOWDIM_KEYS, UserError, atomic_path, check_demo_names, check_paths, check_range, demo_starts,
+                    episode_ends, is_lay, load_demos, load_npz, obs_keys_of, require_finite, run_cli, save_json,
+                    save_npz, seed_everything, subtask_rows)
 
 
 # ----------------------------------------------------------------------------
@@ -148,7 +150,7 @@ class Inputs:
     ends: np.ndarray       # (N,) episode ends
     present: np.ndarray    # (N, k) bool: the subtask has steps
     subtask_names: list
-    operators: list        # "expert" / "lay" / None per demo
+    operators: list        # "expert" / "lay" / "lay_1".. / None per demo
     has_gt: bool           # every demo has gt_subtask_good
     gt_good: np.ndarray    # (N, k) 1 good, 0 bad, -1 never attempted (all -1 without ground truth)
     gt_errors: list        # (N, k) error kind names, "" where none
@@ -173,12 +175,22 @@ def mask_all(x: Inputs, args):
 
 
 def mask_oracle(x: Inputs, args):
-    """Oracle ("Only Good"): keep the expert demos only."""
-    if any(o not in ("expert", "lay") for o in x.operators):
-        raise UserError(f"--method oracle needs the 'operator' attribute of every demo in {args.data}")
+    """Oracle ("Only Good", the paper's Table II): keep every demo with no bad subtask, drop the rest whole.
+
+    Every subtask of a kept demo was attempted and labelled good (an error-free lay demo is kept);
+    without ground-truth labels, the expert demos (the 'operator' attribute) are kept instead.
+    """
     k = x.present.shape[1]
-    lay = np.array([o == "lay" for o in x.operators])
-    return dict(scores=np.repeat(lay[:, None].astype(float), k, 1), beta=np.repeat((~lay)[:, None].astype(np.int8), k, 1))
+    if x.has_gt:
+        keep = (x.gt_good == 1).all(1)
+    elif all(o == "expert" or is_lay(o) for o in x.operators):
+        print(f"oracle: {args.data} has no gt_subtask_good; keeping the expert demos")
+        keep = np.array([o == "expert" for o in x.operators])
+    else:
+        raise UserError(f"--method oracle needs gt_subtask_good (or the 'operator' attribute) on every demo "
+                        f"in {args.data}")
+    return dict(scores=np.repeat((~keep)[:, None].astype(float), k, 1),
+                beta=np.repeat(keep[:, None].astype(np.int8), k, 1))
 
 
 def mask_oracle_subtask(x: Inputs, args):
@@ -274,6 +286,41 @@ def print_metrics(method, m):
             f"{k} {v['removed']}/{v['total']}" for k, v in m["recall_per_error_kind"].items()))
 
 
+METHOD_LABELS = {"all": "All data", "oracle": "Oracle (only good demos)", "oracle_subtask": "Oracle (subtask)",
+                 "bed": "BED (whole demos with w = 0)", "deminf": "DemInf (whole demos, ~rho subtasks)",
+                 "lof": "LOF (per-subtask mean latent)", "gib": "GiB (Eq. 4-6)"}
+
+
+def summarize_detection(folder: Path) -> str:
+    """One table of folder/detect_<method>.json for each of 04's methods: AUROC, precision and recall
+    at rho, and the recall of every error kind (bad subtasks removed / bad subtasks of that kind)."""
+    files = {m: folder / f"detect_{m}.json" for m in METHOD_LABELS if (folder / f"detect_{m}.json").is_file()}
+    if not files:
+        raise UserError(f"no detect_<method>.json in {folder}: run 04_score.py --method <m> --rho <rho> first")
+    runs = {}
+    for name, f in files.items():
+        try:
+            runs[name] = json.loads(f.read_text())
+        except (OSError, ValueError) as e:
+            raise UserError(f"{f}: not a detection JSON ({e.__class__.__name__}): rerun 04_score.py") from None
+    order = list(runs)  # METHOD_LABELS' order: the baselines, then GiB
+    kinds = sorted({k for r in runs.values() for k in r.get("recall_per_error_kind", {})})
+    f = lambda v: "–" if v is None else f"{v:.3f}"  # noqa: E731
+    head = ["method", "rho", "subtask AUROC", "precision at rho", "recall at rho", "removed"] + kinds
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in order:
+        r = runs[m]
+        per = r.get("recall_per_error_kind", {})
+        cells = [METHOD_LABELS.get(m, m), str(r["rho"]), f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
+                 str(r["n_removed"])] + [f"{per[k]['removed']}/{per[k]['total']}" if k in per else "–" for k in kinds]
+        lines.append("| " + " | ".join(cells) + " |")
+    any_run = runs[order[0]]
+    text = (f"Detection of bad subtasks ({folder}; {any_run['n_labelled']} labelled present subtasks, "
+            f"{any_run['n_bad']} bad). Error-kind columns: bad subtasks of that kind removed / present.\n\n"
+            + "\n".join(lines) + "\n")
+    return text
+
+
 # ----------------------------------------------------------------------------
 # inputs: three artifacts that must describe the same demos
 # ----------------------------------------------------------------------------
@@ -335,7 +382,11 @@ def build_parser() -> argparse.ArgumentParser:
         description="Stage 04: GiB subtask scores (Eq. 4-6) and the beta mask of Eq. 2, or a baseline's mask.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--method", default="gib", choices=METHODS, help="which mask to make")
-    p.add_argument("--rho", type=int, required=True, help="number of subtasks to remove (Eq. 2)")
+    p.add_argument("--rho", type=int, default=None, help="number of subtasks to remove (Eq. 2); required "
+                                                          "unless --summarize")
+    p.add_argument("--summarize", metavar="DIR", default=None,
+                   help="instead of scoring: tabulate DIR/detect_<method>.json of every method (with the "
+                        "recall of each error kind) into DIR/detection.md")
     p.add_argument("--data", default="data/demos.hdf5", help="demonstrations (01_collect.py)")
     p.add_argument("--bed", default="data/bed.npz", help="BED latents z and weights w (02_bed.py)")
     p.add_argument("--segments", default="data/segments.npz", help="subtask bounds (03_segment.py)")
@@ -377,6 +428,15 @@ def save_figures(fig_dir: Path, x: Inputs, m: dict, args, metrics):
 
 
 def main(args):
+    if args.summarize:
+        folder = Path(args.summarize)
+        text = summarize_detection(folder)
+        with atomic_path(folder / "detection.md") as tmp:
+            Path(tmp).write_text(text)
+        print(text + f"\nwrote {folder / 'detection.md'}")
+        return text
+    if args.rho is None:
+        raise UserError("--rho is required: the number of subtasks to remove (e.g. --rho 40)")
     out = Path(args.out or f"data/mask_{args.method}.npz")
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")

@@ -34,37 +34,50 @@ test: $(VENV)/.installed
 TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py
 EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 
+# ---- the data set ----------------------------------------------------------
+# CONFIG names 01's data set (01_collect.py --help): expert-rich (the default: 40 expert + 30 lay
+# demos, into data/ runs/ results/ figures/) or crowd (one expert and five lay users, into
+# crowd/data/ crowd/runs/ crowd/results/ crowd/figures/, so the two never overwrite each other).
+CONFIG ?= expert-rich
+P := $(if $(filter expert-rich,$(CONFIG)),,$(CONFIG)/)
+FIG := $(P)figures
+
 # ---- the pipeline ---------------------------------------------------------
-data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --out $@  # 01's defaults: 40 expert + 30 lay demos, seed 0, low-dim
+$(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
+	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
 
-data/bed.npz: data/demos.hdf5 02_bed.py gib/nets.py
-	$(PY) 02_bed.py --data $< --out $@ --seed 0
+$(P)data/bed.npz: $(P)data/demos.hdf5 02_bed.py gib/nets.py
+	$(PY) 02_bed.py --data $< --out $@ --seed 0 --figures $(FIG)
 
-data/segments.npz: data/demos.hdf5 03_segment.py
-	$(PY) 03_segment.py --data $< --out $@ --source heuristic
+$(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
+	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
 
-data/mask_%.npz: data/demos.hdf5 data/bed.npz data/segments.npz 04_score.py gib/baselines.py
-	$(PY) 04_score.py --method $* --rho $(RHO) --data data/demos.hdf5 --bed data/bed.npz \
-	    --segments data/segments.npz --out $@
+$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py gib/baselines.py
+	$(PY) 04_score.py --method $* --rho $(RHO) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
+	    --segments $(P)data/segments.npz --figures $(FIG) --out $@
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
-runs/policy_$(1)_s$(2).pt: data/mask_$(1).npz data/demos.hdf5 $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask data/mask_$(1).npz --seed $(2) --threads $(THREADS) --out $$@
-results/eval_$(1)_s$(2).json: runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
+$(P)runs/policy_$(1)_s$(2).pt: $(P)data/mask_$(1).npz $(P)data/demos.hdf5 $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $(P)data/mask_$(1).npz --seed $(2) \
+	    --threads $(THREADS) --out $$@
+$(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(eval $(call POLICY_RULES,$(m),$(s)))))
 
-EVALS := $(foreach m,$(METHODS),$(foreach s,$(SEEDS),results/eval_$(m)_s$(s).json))
+EVALS := $(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(P)results/eval_$(m)_s$(s).json))
 
-results/table.md: $(EVALS)
-	$(PY) 06_eval.py --summarize results/
+$(P)results/table.md: $(EVALS)
+	$(PY) 06_eval.py --summarize $(P)results/ --figure $(FIG)/success.png
+
+# every mask's detection metrics in one table (recall by error kind included)
+$(P)data/detection.md: $(foreach m,$(METHODS),$(P)data/mask_$(m).npz)
+	$(PY) 04_score.py --summarize $(P)data/
 
 reproduce: $(VENV)/.installed
-	$(MAKE) -j$(JOBS) results/table.md
-	@cat results/table.md
+	$(MAKE) -j$(JOBS) $(P)data/detection.md $(P)results/table.md
+	@cat $(P)data/detection.md $(P)results/table.md
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
@@ -126,4 +139,4 @@ learning-curve: $(VENV)/.installed
 	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out figures/learning_curve.png | tee $(LC)/learning_curve.txt
 
 clean:
-	rm -rf data runs results
+	rm -rf data runs results crowd

@@ -74,7 +74,7 @@ def plot_collect_paths(demos, path, error_names):
                 axes[1].plot(seg[:, 1], seg[:, 0], **kw)
                 if bad:
                     axes[2].plot(seg[:, 1], seg[:, 2], **kw)
-        if d["operator"] == "lay":
+        if d["operator"] != "expert":
             for t, e in d["events"]:
                 if e in markers:
                     q = p[min(t, d["T"] - 1)]
@@ -144,10 +144,12 @@ def plot_collect_frames(env, demo, path, error_names, n=10):
 # ----------------------------------------------------------------------------
 # 02_bed.py: BED's weights and loss
 # ----------------------------------------------------------------------------
-OP_COLOURS = {"expert": "tab:blue", "lay": "tab:red", None: "tab:gray"}
+OP_COLOURS = {"expert": "tab:blue", "lay, error-free": "tab:green", "lay, bad subtask": "tab:red", "lay": "tab:red",
+              None: "tab:gray"}
 
 
 def plot_bed_weights(path, hist_w, hist_r, operators, warmup, size_weight, m):
+    """operators: each demo's group (02's demo_groups: 'expert', 'lay, error-free', 'lay, bad subtask', None)."""
     plt = pyplot()
     from matplotlib.patches import Patch
 

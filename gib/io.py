@@ -40,6 +40,11 @@ LOWDIM_KEYS = ["robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robo
 IMAGE_KEYS = ["agentview_image", "robot0_eye_in_hand_image"]
 
 
+def is_lay(operator) -> bool:
+    """A non-expert operator: 'lay' (the expert-rich set's one pool) or 'lay_1' ... 'lay_5' (the crowd's users)."""
+    return isinstance(operator, str) and (operator == "lay" or re.fullmatch(r"lay_\d+", operator) is not None)
+
+
 class UserError(Exception):
     """A problem the user can fix (named file, named flag). Printed as one line."""
 

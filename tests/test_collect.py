@@ -268,6 +268,9 @@ def test_image_observations(c, tmp_path):
     (["--n-expert", "-1"], "counts must be >= 0"),
     (["--n-lay", "-3"], "counts must be >= 0"),
     (["--n-expert", "0", "--n-lay", "0"], "nothing to collect"),
+    (["--config", "crowd", "--n-lay", "3"], "--n-lay 3 is fewer than --lay-users 5"),
+    (["--lay-users", "-1"], "--lay-users -1"),
+    (["--config", "crowd", "--error-rate", "1.5"], "--error-rate 1.5"),
 ])
 def test_bad_arguments(c, tmp_path, argv, msg):
     out = tmp_path / "demos.hdf5"
@@ -303,3 +306,124 @@ def test_cli_prints_one_line_error(tmp_path):
                        capture_output=True, text=True, cwd=root)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "error: --n-expert -2" in r.stderr
+
+
+# ----------------------------------------------------------------------------- the crowd (--config crowd)
+def test_expert_rich_config_reproduces_the_old_data_set(c, tmp_path):
+    """The expert-rich generator is unchanged by the crowd: the plan, labels, lengths and events of a
+    small collection match those recorded from the code before the crowd existed (commit c1fa2e3)."""
+    import hashlib
+
+    out = tmp_path / "old.hdf5"
+    c.main(c.build_parser().parse_args(["--n-expert", "2", "--n-lay", "4", "--seed", "3", "--out", str(out),
+                                        "--figures", ""]))
+    h = hashlib.sha256()
+    with h5py.File(out, "r") as f:
+        assert "lay_users" not in f["data"].attrs and sorted(f["mask"]) == ["expert", "lay"]
+        for n in sorted(f["data"].keys(), key=lambda s: int(s.split("_")[1])):
+            g = f["data"][n]
+            for k in ("operator", "gt_errors", "seed", "events", "num_samples"):
+                h.update(str(g.attrs[k]).encode())
+            h.update(np.asarray(g.attrs["gt_subtask_good"]).astype(np.int64).tobytes())
+        for k in sorted(f["mask"]):
+            h.update(b"".join(f["mask"][k][()]))
+    assert h.hexdigest()[:16] == "7397e08d7354331b"
+
+
+def test_user_habits_persist_and_differ(c):
+    """A user's demos share the user's habits; two users' demos differ: each demo's style is nearest
+    to its own user's habits (a fresh lay_style per demo would score about 1 in 5)."""
+    rng = np.random.default_rng(0)
+    users = c.crowd_users(5, 0.3, rng)
+    keys = ["speed", "approach_h", "carry_h", "noise", "place_dx", "place_dy", "push_z"]
+    habits = np.array([[getattr(u.habits, k) for k in keys] for u in users])               # (users, keys)
+    styles = [(u, c.user_style(u, rng)) for u in users for _ in range(30)]
+    X = np.array([[getattr(s, k) for k in keys] for _, s in styles])
+    assert np.all(np.abs(X[:, 0] / np.repeat(habits[:, 0], 30) - 1) <= 0.05)  # speed within 5 % of the habit
+    scale = X.std(0)
+    nearest = np.argmin((((X[:, None, :] - habits[None]) / scale) ** 2).sum(-1), 1)
+    own = np.repeat(np.arange(5), 30)
+    assert (nearest == own).mean() >= 0.9, (nearest == own).mean()
+    # propensity: drawn per user around the mean error rate
+    p = np.array([u.propensity for u in users])
+    assert np.all((p >= 0.15) & (p <= 0.45)) and p.std() > 0
+
+
+def test_crowd_plan_errors_per_demo(c):
+    """Errors are drawn per subtask from the user's propensity: error-free demos, mostly one bad
+    subtask, a few two, never three; all six error kinds occur, hesitation in place too."""
+    rng = np.random.default_rng(1)
+    users = c.crowd_users(5, 0.3, rng)
+    plan = c.crowd_plan(users, 300, rng)
+    assert len(plan) == 300 and [sum(p[0] is u for p in plan) for u in users] == [60] * 5
+    n_bad = np.array([len(errors) for _, errors, _ in plan])
+    counts = np.bincount(n_bad, minlength=4)
+    assert counts[3] == 0 and counts[0] > 0 and counts[1] > counts[2] > 0
+    kinds = {(j, k) for _, errors, _ in plan for j, k in errors.items()}
+    assert {k for _, k in kinds} == set(c.ERROR_NAMES)
+    assert (1, "hesitation") in kinds
+    # a user with a higher propensity errs more often
+    rate = {u.name: np.mean([len(e) for usr, e, _ in plan if usr is u]) for u in users}
+    hi, lo = max(users, key=lambda u: u.propensity), min(users, key=lambda u: u.propensity)
+    assert rate[hi.name] > rate[lo.name]
+
+
+def test_error_free_lay_demo_is_labelled_good(c, env):
+    rng = np.random.default_rng(4)
+    user = c.crowd_users(1, 0.3, rng)[0]
+    demo = c.Demonstrator(env, rng, c.user_style(user, rng), errors={})
+    rec = c.record(env, demo, 44)
+    good, errs = c.label(rec, demo)
+    assert rec["success"] and good.tolist() == [1, 1, 1] and errs == ["", "", ""]
+
+
+def test_hesitation_in_place_is_labelled(c, env):
+    rec, demo, good, errs = run_demo(c, env, 21, errors={1: "hesitation"})
+    assert "hesitation" in [e for _, e in demo.events]
+    assert good.tolist()[1] == 0 and errs[1] == "hesitation" and good[0] == 1
+
+
+@pytest.fixture(scope="module")
+def crowd_h5(c, tmp_path_factory):
+    out = tmp_path_factory.mktemp("crowd") / "crowd.hdf5"
+    c.main(c.build_parser().parse_args(["--config", "crowd", "--n-expert", "1", "--n-lay", "9", "--lay-users", "3",
+                                        "--error-rate", "0.3", "--seed", "2", "--out", str(out), "--figures", ""]))
+    return out
+
+
+def test_crowd_filter_keys_partition_the_demos(crowd_h5):
+    with h5py.File(crowd_h5, "r") as f:
+        names = set(f["data"].keys())
+        keys = {k: {x.decode() for x in f["mask"][k][()]} for k in f["mask"]}
+        ops = {n: f["data"][n].attrs["operator"] for n in names}
+        users = json.loads(f["data"].attrs["lay_users"])
+    assert sorted(keys) == ["expert", "lay", "lay_1", "lay_2", "lay_3"] and sorted(users) == ["lay_1", "lay_2", "lay_3"]
+    parts = [keys["expert"], keys["lay_1"], keys["lay_2"], keys["lay_3"]]
+    assert sum(len(p) for p in parts) == len(names) and set().union(*parts) == names   # disjoint and covering
+    assert keys["lay"] == keys["lay_1"] | keys["lay_2"] | keys["lay_3"]
+    assert [len(keys[f"lay_{u}"]) for u in (1, 2, 3)] == [3, 3, 3]
+    assert all(ops[n] == k for k in ("expert", "lay_1", "lay_2", "lay_3") for n in keys[k])
+
+
+def test_oracle_keeps_exactly_the_demos_with_no_bad_subtask(stage, crowd_h5, tmp_path):
+    """Oracle ('Only Good') = every demo with no bad subtask: error-free lay demos in, any bad subtask out."""
+    D = load_demos(crowd_h5, obs_keys=LOWDIM_KEYS)
+    good = np.array([d["gt_subtask_good"] for d in D["demos"]])
+    ops = [d["operator"] for d in D["demos"]]
+    free_lay = [i for i, o in enumerate(ops) if o != "expert" and (good[i] == 1).all()]
+    with_bad = [i for i in range(len(ops)) if (good[i] == 0).any()]
+    assert free_lay and with_bad  # this collection has both kinds of lay demo
+    bed = stage("02_bed")
+    bed.main(bed.build_parser().parse_args(["--data", str(crowd_h5), "--out", str(tmp_path / "bed.npz"),
+                                            "--epochs", "3", "--warmup", "1", "--figures", ""]))
+    seg = stage("03_segment")
+    seg.main(seg.build_parser().parse_args(["--data", str(crowd_h5), "--out", str(tmp_path / "seg.npz"),
+                                            "--figure", ""]))
+    score = stage("04_score")
+    score.main(score.build_parser().parse_args(
+        ["--method", "oracle", "--rho", "0", "--data", str(crowd_h5), "--bed", str(tmp_path / "bed.npz"),
+         "--segments", str(tmp_path / "seg.npz"), "--out", str(tmp_path / "mask_oracle.npz"), "--figures", ""]))
+    beta = np.load(tmp_path / "mask_oracle.npz")["beta"]
+    kept = np.flatnonzero((beta == 1).all(1))
+    assert kept.tolist() == [i for i in range(len(ops)) if (good[i] == 1).all()]
+    assert set(free_lay) <= set(kept) and not set(with_bad) & set(kept)
