@@ -23,12 +23,22 @@ Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
 (an injected error, with or without recovery, or an unplanned failure),
 -1 never attempted.
 
+Two named data sets (--config):
+  expert-rich  (the default) 40 expert + 30 lay demos from one pool of lay users ("lay"); every
+               lay demo has one or two bad subtasks. The expert demos alone are plenty.
+  crowd        the paper's study: one expert and five lay users, operators lay_1 ... lay_5. Each
+               user has persistent habits (speed, noise, heights, waits, place point, push height,
+               drawn once; each demo varies a little around them) and an error propensity; errors
+               are drawn per subtask from it, so some lay demos are error-free, most of the rest
+               have one bad subtask, a few two. Good data is scarce.
+
 Reads:  nothing (the MuJoCo scene is built by gib/robot.py, gib/env.py)
 Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"),
         figures/collect_paths.png, figures/collect_frames.png (when rendering works)
 
 Example:
     python 01_collect.py --n-expert 40 --n-lay 30 --seed 0 --obs lowdim --out data/demos.hdf5
+    python 01_collect.py --config crowd --out crowd/data/demos.hdf5
 """
 
 import argparse
@@ -571,7 +581,10 @@ CONFIGS = {
     # good data is scarce and errors arise among ordinary demos. Deviation: these counts are
     # provisional (README, "Data sets"): the headroom study that is to choose them needs a converged
     # policy, and has not run yet.
-    "crowd": dict(n_expert=10, n_lay=60, lay_users=5, error_rate=0.3),
+    # (5 expert demos: in the pilot of issue #10, 5 expert + 30 lay demos left the ground-truth
+    # subtask mask far above the Oracle. A mean error rate of 0.3 per subtask leaves about a third
+    # of the lay demos error-free and, of the rest, more with one bad subtask than with two.)
+    "crowd": dict(n_expert=5, n_lay=60, lay_users=5, error_rate=0.3),
 }
 
 

@@ -81,7 +81,7 @@ def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean"):
     """Per-step d (sum T_i,) and subtask scores (N, k): the mean d over the subtask's steps.
 
     z (sum T_i, latent_dim) the BED latents, B (N, k, 2) the subtask bounds, w_binary (N,) BED's w.
-    aggregate="p90" scores by the 90th percentile of d instead (not the paper; see --aggregate).
+    aggregate="p90" or "sum" score by other statistics of d (not the paper; see aggregate_d, --aggregate).
     """
     N, k, _ = B.shape
     latent_dim = z.shape[1]
@@ -108,14 +108,27 @@ def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean"):
             Sigma, Sigma_inv, n_floored, note = np.eye(latent_dim), np.eye(latent_dim), 0, "identity covariance"
         gaussians.append(dict(mu=mu, Sigma=Sigma, n=len(X), n_floored=n_floored, note=note,
                               cond=float(np.linalg.cond(Sigma))))
+        ref_len = float(np.median([len(r) for r in good if len(r)])) if any(len(r) for r in good) else 1.0
         for i in range(N):
             if len(rows[i]):
                 d[rows[i]] = mahalanobis(z[rows[i]], mu, Sigma_inv)   # Eq. (6)
-                if aggregate == "mean":
-                    scores[i, j] = d[rows[i]].mean()                 # "averaging across the subtask"
-                else:
-                    scores[i, j] = np.percentile(d[rows[i]], 90)     # Deviation (opt-in): a high quantile
+                scores[i, j] = aggregate_d(d[rows[i]], aggregate, ref_len)
     return d, scores, gaussians
+
+
+def aggregate_d(d, aggregate="mean", ref_len=1.0):
+    """A subtask's score from its steps' Eq. 6 distances d.
+
+    mean: the paper ("averaging across the subtask"). Opt-in variants, NOT the paper (--aggregate):
+    p90, the 90th percentile; sum, the sum of d over the subtask's steps divided by ref_len (the
+    median length of subtask j in the w = 1 demos, so subtasks of different lengths rank on one
+    scale). A retry or a hesitation adds abnormal steps that the mean dilutes and the sum counts.
+    """
+    if aggregate == "mean":
+        return float(d.mean())                 # "averaging across the subtask"
+    if aggregate == "p90":
+        return float(np.percentile(d, 90))
+    return float(d.sum() / ref_len)
 
 
 # ----------------------------------------------------------------------------
@@ -132,6 +145,37 @@ def top_rho_beta(scores: np.ndarray, present: np.ndarray, rho: int) -> np.ndarra
     order = flat[np.argsort(-scores.reshape(-1)[flat], kind="stable")]
     beta.reshape(-1)[order[:rho]] = 0
     return beta
+
+
+def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggregate="mean"):
+    """--rho auto: how many subtasks to remove, from the data alone (no labels, no policy).
+
+    Deviation: the paper tunes rho on policy success (Fig. 5), which needs a trained policy per
+    rho and held-out data. Here each subtask j gets a tolerance from the demos BED kept: every
+    w = 1 demo is scored by Eq. 4-6 Gaussians fitted *without* it (leave one demo out, so a demo
+    does not vouch for itself), and the tolerance is median + n_mad * MAD (scaled to a std) of
+    those scores: Hampel's outlier rule, n_mad = 3. rho is the number of present subtasks, of any
+    demo, scoring above their subtask's tolerance. Returns (rho, tolerance per subtask).
+    """
+    N, k, _ = B.shape
+    _, scores, _ = gib_scores(z, B, w_binary, starts, cond_max, aggregate)
+    tol = np.full(k, np.inf)
+    for j in range(k):
+        rows = [np.r_[subtask_rows(starts, B, i, j)] for i in range(N)]
+        kept = [i for i in range(N) if w_binary[i] == 1 and len(rows[i])]
+        if len(kept) < 3:
+            continue  # too few kept demos to estimate a tolerance: nothing of subtask j is removed
+        loo = []
+        for i in kept:
+            X = z[np.concatenate([rows[m] for m in kept if m != i])]
+            mu, _, Sigma_inv, _ = gaussian_of_good_steps(X, cond_max)                   # Eq. (5)
+            ref_len = float(np.median([len(rows[m]) for m in kept if m != i]))
+            loo.append(aggregate_d(mahalanobis(z[rows[i]], mu, Sigma_inv), aggregate, ref_len))  # Eq. (6)
+        loo = np.array(loo)
+        med = np.median(loo)
+        tol[j] = med + n_mad * 1.4826 * np.median(np.abs(loo - med))
+    rho = int(((scores > tol[None, :]) & present).sum())
+    return rho, tol
 
 
 # ----------------------------------------------------------------------------
@@ -377,13 +421,23 @@ def check_bed_pair_of(bed_path, bed):
 # ----------------------------------------------------------------------------
 # the stage
 # ----------------------------------------------------------------------------
+def rho_arg(v: str):
+    if v == "auto":
+        return v
+    try:
+        return int(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{v!r} is neither an integer nor 'auto'") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description="Stage 04: GiB subtask scores (Eq. 4-6) and the beta mask of Eq. 2, or a baseline's mask.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--method", default="gib", choices=METHODS, help="which mask to make")
-    p.add_argument("--rho", type=int, default=None, help="number of subtasks to remove (Eq. 2); required "
-                                                          "unless --summarize")
+    p.add_argument("--rho", type=rho_arg, default=None,
+                   help="number of subtasks to remove (Eq. 2), or 'auto': the label-free rule of "
+                        "label_free_rho (needs no labels and no policy); required unless --summarize")
     p.add_argument("--summarize", metavar="DIR", default=None,
                    help="instead of scoring: tabulate DIR/detect_<method>.json of every method (with the "
                         "recall of each error kind) into DIR/detection.md")
@@ -398,9 +452,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated demo names for figures/mahalanobis_<demo>.png, or 'auto'")
     p.add_argument("--cond-max", type=float, default=1e6,
                    help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
-    p.add_argument("--aggregate", default="mean", choices=["mean", "p90"],
-                   help="gib: a subtask's score is the mean d over its steps (the paper) or, as a variant "
-                        "that is NOT the paper, the 90th percentile")
+    p.add_argument("--aggregate", default="mean", choices=["mean", "p90", "sum"],
+                   help="gib: a subtask's score is the mean d over its steps (the paper) or, as variants "
+                        "that are NOT the paper, the 90th percentile or the sum over its steps per "
+                        "median good-subtask length (aggregate_d)")
     p.add_argument("--lof-neighbors", type=int, default=20, help="lof: n_neighbors")
     p.add_argument("--lof-features", default="latent", choices=["latent", "state"],
                    help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
@@ -441,7 +496,8 @@ def main(args):
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
     check_range("cond_max", args.cond_max, 1.0, lo_open=True)
-    check_range("rho", args.rho, 0, what="the number of subtasks to remove")
+    if args.rho != "auto":
+        check_range("rho", args.rho, 0, what="the number of subtasks to remove")
     check_range("lof_neighbors", args.lof_neighbors, 1)
     check_range("deminf_steps", args.deminf_steps, 1)
     check_range("deminf_chunk", args.deminf_chunk, 1)
@@ -456,6 +512,12 @@ def main(args):
     x = load_inputs(args)
     N, k = x.present.shape
     n_present = int(x.present.sum())
+    if args.rho == "auto":  # the same rule for every method, so masks of one data set share their rho
+        args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
+                                       aggregate=args.aggregate)
+        print(f"--rho auto: rho = {args.rho} (present subtasks above their tolerance, median + 3 MAD of the "
+              f"leave-one-out scores of the w = 1 demos: " + ", ".join(
+                  f"{n} {t:.2f}" for n, t in zip(x.subtask_names, tol)) + ")")
     if args.rho > n_present:
         raise UserError(f"--rho {args.rho} exceeds the {n_present} subtasks present "
                         f"({N} demos x {k} subtasks, {N * k - n_present} absent)")

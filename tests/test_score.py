@@ -259,3 +259,74 @@ def test_p90_variant_scores_the_90th_percentile(score, pipeline):
     a, b = B[1, 1]
     start = m["episode_ends"][0]
     assert m["scores"][1, 1] == pytest.approx(np.percentile(m["d"][start + a:start + b], 90), rel=1e-5)
+
+
+def test_sum_variant_scores_the_sum_per_median_good_length(score, pipeline):
+    _, m = run(score, pipeline, "gib", 3, "--aggregate", "sum")
+    B = np.load(pipeline["seg"])["bounds"]
+    ends = m["episode_ends"]
+    starts = np.r_[0, ends[:-1]]
+    w1 = np.load(pipeline["bed"])["w_binary"] == 1
+    L = B[:, 1, 1] - B[:, 1, 0]
+    ref = np.median(L[w1 & (L > 0)])                      # the median length of 'place' in the w = 1 demos
+    for i in (1, 5):
+        a, b = B[i, 1]
+        assert m["scores"][i, 1] == pytest.approx(m["d"][starts[i] + a:starts[i] + b].sum() / ref, rel=1e-5)
+
+
+def test_summarize_detection_tabulates_every_method_with_recall_by_kind(score, tmp_path):
+    import json
+
+    def detect(auroc, p, r, removed, kinds):
+        return dict(rho=3, n_present=12, n_labelled=10, n_bad=4, n_removed=removed, true_positives=2, auroc=auroc,
+                    precision_at_rho=p, recall_at_rho=r,
+                    recall_per_error_kind={k: dict(removed=a, total=b, recall=a / b) for k, (a, b) in kinds.items()})
+    (tmp_path / "detect_gib.json").write_text(json.dumps(detect(0.9, 2 / 3, 0.5, 3, {"dropped": (2, 2),
+                                                                                     "hesitation": (0, 2)})))
+    (tmp_path / "detect_all.json").write_text(json.dumps(detect(0.5, None, 0.0, 0, {"dropped": (0, 2)})))
+    (tmp_path / "detect_gib_rho10.json").write_text("{}")  # a rho-sweep file: not one of the methods, ignored
+    score.main(score.build_parser().parse_args(["--summarize", str(tmp_path)]))
+    lines = (tmp_path / "detection.md").read_text().splitlines()
+    table = [ln for ln in lines if ln.startswith("| ")]
+    assert table[0] == ("| method | rho | subtask AUROC | precision at rho | recall at rho | removed | dropped "
+                        "| hesitation |")
+    assert table[1] == "| All data | 3 | 0.500 | – | 0.000 | 0 | 0/2 | – |"      # baselines first, a missing kind '–'
+    assert table[2] == "| GiB (Eq. 4-6) | 3 | 0.900 | 0.667 | 0.500 | 3 | 2/2 | 0/2 |"
+    assert len(table) == 3
+
+
+def test_rho_required_unless_summarize(score, tmp_path):
+    with pytest.raises(UserError, match="--rho is required"):
+        score.main(score.build_parser().parse_args(["--out", str(tmp_path / "m.npz")]))
+    with pytest.raises(UserError, match="no detect_<method>.json in"):
+        score.main(score.build_parser().parse_args(["--summarize", str(tmp_path)]))
+
+
+def test_label_free_rho_matches_an_independent_computation(score):
+    """--rho auto: leave-one-out Eq. 4-6 scores of the w = 1 demos -> median + 3 MAD per subtask ->
+    count of present subtasks above it; recomputed here with np.cov and scipy's Mahalanobis."""
+    rng = np.random.default_rng(0)
+    N, T, D = 14, 6, 2
+    w_binary = np.array([1] * 10 + [0] * 4)
+    z = rng.normal(size=(N * T, D))
+    z[10 * T:12 * T] += 8.0                     # two demos far off in both subtasks: 4 subtasks out
+    z[12 * T + 3:13 * T] += 8.0                 # one demo off in its second subtask only: 1 more
+    starts = np.arange(N) * T
+    B = np.tile(np.array([[0, 3], [3, 6]]), (N, 1, 1))
+    present = np.ones((N, 2), bool)
+    rho, tol = score.label_free_rho(z, B, w_binary, starts, present, cond_max=1e6)
+
+    def mean_d(rows, fit_rows):
+        X = z[fit_rows]
+        VI = np.linalg.inv(np.cov(X.T))
+        return np.mean([scipy_mahalanobis(r, X.mean(0), VI) for r in z[rows]])
+
+    expect_tol = []
+    for j in range(2):
+        rows = [starts[i] + np.arange(B[i, j, 0], B[i, j, 1]) for i in range(N)]
+        kept = np.flatnonzero(w_binary == 1)
+        loo = np.array([mean_d(rows[i], np.concatenate([rows[m] for m in kept if m != i])) for i in kept])
+        med = np.median(loo)
+        expect_tol.append(med + 3 * 1.4826 * np.median(np.abs(loo - med)))
+    np.testing.assert_allclose(tol, expect_tol, rtol=1e-9)
+    assert rho == 5
