@@ -44,7 +44,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from gib.io import UserError, check_paths, check_range, load_demos, run_cli, save_npz, signal_bounds
+from gib.io import UserError, check_paths, check_range, is_lay, load_demos, run_cli, save_npz, signal_bounds
 
 MADE_BY = "01_collect.py"
 
@@ -150,7 +150,7 @@ def demo_groups(demos):
     for d in demos:
         kinds = sorted({e for e in (d["gt_errors"] or []) if e})
         if d["operator"] == "expert" or not kinds:
-            groups.append([d["operator"] or "unlabelled"])
+            groups.append(["lay, error-free" if is_lay(d["operator"]) else d["operator"] or "unlabelled"])
         else:
             groups.append(kinds)
     return groups

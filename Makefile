@@ -11,7 +11,8 @@ export MPLBACKEND ?= Agg
 
 SEEDS    ?= 0 1 2 3 4
 METHODS  ?= all oracle oracle_subtask bed deminf lof gib
-RHO      ?= 40
+# rho: auto is 04's label-free rule (label_free_rho); an integer fixes it
+RHO      ?= auto
 EPISODES ?= 100
 RHOS     ?= 0 10 20 30 40 50 60
 # Two policies train at once with one torch thread each: on 2 cores that is faster than one
