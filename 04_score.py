@@ -238,10 +238,22 @@ def mask_oracle(x: Inputs, args):
 
 
 def mask_oracle_subtask(x: Inputs, args):
-    """Drop exactly the ground-truth bad subtasks (GiB's upper bound; not in the paper)."""
+    """Drop exactly the ground-truth bad subtasks (GiB's upper bound; not in the paper).
+
+    --put-back KIND (the harm study, `make harm`): keep the bad subtasks of that error kind, so a
+    policy trained on the mask shows what that kind of error costs.
+    """
     if not x.has_gt:
         raise UserError(f"--method oracle_subtask needs gt_subtask_good on every demo in {args.data}")
-    return dict(scores=(x.gt_good == 0).astype(float), beta=np.where(x.gt_good == 0, 0, 1).astype(np.int8))
+    bad = x.gt_good == 0
+    if getattr(args, "put_back", None):
+        kinds = {e for row in x.gt_errors for e in row if e}
+        if args.put_back not in kinds:
+            raise UserError(f"--put-back {args.put_back}: no bad subtask of that kind in {args.data} "
+                            f"(kinds present: {', '.join(sorted(kinds)) or 'none'})")
+        put_back = np.array([[e == args.put_back for e in row] for row in x.gt_errors], bool)
+        bad = bad & ~put_back
+    return dict(scores=bad.astype(float), beta=np.where(bad, 0, 1).astype(np.int8))
 
 
 def mask_bed(x: Inputs, args):
@@ -456,6 +468,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gib: a subtask's score is the mean d over its steps (the paper) or, as variants "
                         "that are NOT the paper, the 90th percentile or the sum over its steps per "
                         "median good-subtask length (aggregate_d)")
+    p.add_argument("--put-back", metavar="KIND", default=None,
+                   help="oracle_subtask: keep the bad subtasks of this error kind (the harm study, make harm); "
+                        "the mask's method becomes oracle_subtask+KIND")
     p.add_argument("--lof-neighbors", type=int, default=20, help="lof: n_neighbors")
     p.add_argument("--lof-features", default="latent", choices=["latent", "state"],
                    help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
@@ -492,7 +507,10 @@ def main(args):
         return text
     if args.rho is None:
         raise UserError("--rho is required: the number of subtasks to remove (e.g. --rho 40)")
-    out = Path(args.out or f"data/mask_{args.method}.npz")
+    if getattr(args, "put_back", None) and args.method != "oracle_subtask":
+        raise UserError(f"--put-back is for --method oracle_subtask (the harm study), not {args.method}")
+    name = args.method + (f"+{args.put_back}" if getattr(args, "put_back", None) else "")  # the mask's method
+    out = Path(args.out or f"data/mask_{name}.npz")
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
     check_range("cond_max", args.cond_max, 1.0, lo_open=True)
@@ -536,15 +554,15 @@ def main(args):
     metrics = None
     if x.has_gt:
         metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
-        metrics.update(method=args.method, data=str(args.data), segments=str(args.segments))
-        print_metrics(args.method, metrics)
+        metrics.update(method=name, data=str(args.data), segments=str(args.segments))
+        print_metrics(name, metrics)
     else:
         print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")
     if args.figures and args.method == "gib":
         save_figures(Path(args.figures), x, m, args, metrics)
 
     save_npz(out, nan_ok=("scores", "d"), demo_names=np.array(x.names, dtype=str), scores=scores, beta=beta, step_weight=step_weight,
-             episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho), method=np.array(args.method))
+             episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho), method=np.array(name))
     if metrics is not None:
         save_json(detect_out, metrics)
     print(f"wrote {out}" + (f" and {detect_out}" if metrics is not None else ""))

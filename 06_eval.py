@@ -70,6 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--summarize", metavar="DIR", help="summarise DIR/eval_*_s*.json into DIR/table.md and --figure")
     p.add_argument("--figure", default="figures/success.png", help="--summarize: the bar chart to write")
+    p.add_argument("--reference", default="gib",
+                   help="--summarize: the mask every other is compared with (the harm study: oracle_subtask)")
+    p.add_argument("--detect", metavar="DIR", default=None,
+                   help="--summarize: beside each harm-study mask oracle_subtask+KIND, the bad subtasks of KIND "
+                        "that GiB, LOF and DemInf remove (DIR/detect_<method>.json)")
     p.add_argument("--rho-sweep", metavar="DIR", help="plot full-task success against rho from DIR/eval_gib_rho*_s*.json")
     p.add_argument("--learning-curve", metavar="DIR",
                    help="plot full-task success against training steps from DIR/eval_*.json (--out: the figure, "
@@ -290,6 +295,35 @@ def method_sort_key(m):
     return (METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER), m)
 
 
+def method_label(m):
+    """A mask's name in tables and figures; 'oracle_subtask+KIND' is the harm study's mask."""
+    if m.startswith("oracle_subtask+"):
+        return f"GT mask, {m.split('+', 1)[1]} put back"
+    return METHOD_LABEL.get(m, m)
+
+
+def harm_detection_cells(agg, detect_dir):
+    """For each harm-study mask oracle_subtask+KIND: GiB's, LOF's and DemInf's recall of KIND at
+    their rho, from detect_dir/detect_<method>.json (04); {} without detect_dir."""
+    if not detect_dir:
+        return {}
+    rec = {}
+    for m in ("gib", "lof", "deminf"):
+        f = Path(detect_dir) / f"detect_{m}.json"
+        if f.is_file():
+            try:
+                rec[m] = json.loads(f.read_text()).get("recall_per_error_kind", {})
+            except ValueError:
+                raise UserError(f"{f}: not a detection JSON: rerun 04_score.py --method {m}") from None
+    cells = {}
+    for name in agg:
+        if name.startswith("oracle_subtask+"):
+            kind = name.split("+", 1)[1]
+            cells[name] = " / ".join(f"{rec[m][kind]['removed']}/{rec[m][kind]['total']}"
+                                     if m in rec and kind in rec[m] else "–" for m in ("gib", "lof", "deminf"))
+    return cells
+
+
 def aggregate(rows):
     """{method: dict(values (S, k+1), seeds, episodes, full (S, E) per-episode outcomes or None)}
     with value columns subtasks..., full task."""
@@ -337,18 +371,22 @@ def fmt_diff(d):
     return "–" if d is None else f"{d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}]"
 
 
-def table_markdown(agg, names, ref="gib") -> str:
+def table_markdown(agg, names, ref="gib", extra=None) -> str:
+    """extra: {method: cell} for a last column (the harm study's detection recalls)."""
     cols = [n.capitalize() for n in names] + ["Full task"]
-    ref_label = METHOD_LABEL.get(ref, ref).replace(" masked", "")
-    lines = ["| Method | " + " | ".join(cols) + f" | Full task per seed | {ref_label} − method (95% CI) | Seeds | Episodes/seed |",
-             "|---|" + "---|" * len(cols) + "---|---|---|---|"]
+    ref_label = method_label(ref).replace(" masked", "")
+    last = " GiB / LOF / DemInf removed of that kind |" if extra else ""
+    lines = ["| Method | " + " | ".join(cols) + f" | Full task per seed | {ref_label} − method (95% CI) | Seeds | "
+             f"Episodes/seed |" + last,
+             "|---|" + "---|" * len(cols) + "---|---|---|---|" + ("---|" if extra else "")]
     for m, a in agg.items():
         cells = [fmt(a["values"][:, c]) for c in range(a["values"].shape[1])]
         per_seed = " / ".join(f"{v:.2f}" for v in a["values"][:, -1])
         diff = "(reference)" if m == ref else fmt_diff(paired_difference(agg, ref, m))
-        lines.append(f"| {METHOD_LABEL.get(m, m)} | " + " | ".join(cells) + f" | {per_seed} | {diff}"
+        lines.append(f"| {method_label(m)} | " + " | ".join(cells) + f" | {per_seed} | {diff}"
                      + f" | {len(a['seeds'])} ({', '.join(str(s) for s in a['seeds'])}) | "
-                     + ", ".join(str(e) for e in a["episodes"]) + " |")
+                     + ", ".join(str(e) for e in a["episodes"]) + " |"
+                     + (f" {extra.get(m, '')} |" if extra else ""))
     return "\n".join(lines) + "\n"
 
 
@@ -364,15 +402,22 @@ def summarize(args):
     rows = load_results(files)
     names = rows[0].get("subtask_names", list(SUBTASK_NAMES))
     agg = aggregate(rows)
+    ref = args.reference
+    if ref not in agg and ref != "gib":  # the default, absent, leaves the difference column empty ('–')
+        raise UserError(f"--reference {ref}: no eval_{ref}_s*.json in {d} (masks there: {', '.join(agg)})")
     eps = sorted({r["episodes"] for r in rows})
+    extra = harm_detection_cells(agg, args.detect)
     text = ("Success rate of the Diffusion Policy trained on each mask (subtasks counted in order; "
             f"mean ± std over training seeds, {'/'.join(map(str, eps))} episodes per seed). The last columns: "
-            "full-task success of GiB minus each method, paired by episode (same initial states and sampler "
-            "noise), with a 95% bootstrap interval resampling training seeds and episodes; an interval that "
-            "holds 0 ranks neither method above the other.\n\n" + table_markdown(agg, names))
+            f"full-task success of {method_label(ref).replace(' masked', '')} minus each method, paired by episode "
+            "(same initial states and sampler noise), with a 95% bootstrap interval resampling training seeds and "
+            "episodes; an interval that holds 0 ranks neither method above the other."
+            + (" Last column: the bad subtasks of that kind that GiB, LOF and DemInf remove at their rho "
+               f"({args.detect}/detect_<method>.json)." if extra else "")
+            + "\n\n" + table_markdown(agg, names, ref, extra))
     with atomic_path(table_path) as tmp:
         tmp.write_text(text)
-    plot_success(agg, names, args.figure, eps, METHOD_LABEL, paired_difference)
+    plot_success(agg, names, args.figure, eps, {m: method_label(m) for m in agg}, paired_difference, ref)
     print(text, end="")
     print(f"wrote {table_path} and {args.figure}")
 

@@ -20,7 +20,7 @@ RHOS     ?= 0 10 20 30 40 50 60
 JOBS     ?= 2
 THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve clean
+.PHONY: reproduce test venv rho-sweep learning-curve harm clean
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -100,6 +100,38 @@ RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),results/rho/eval_gib_rho$(
 rho-sweep: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(RHO_EVALS)
 	$(PY) 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
+
+# ---- which errors hurt (issue #13): the ground-truth subtask mask with one error kind put back ----
+# make harm CONFIG=crowd: per kind, a policy per seed on the ground-truth mask plus that kind's bad
+# subtasks; the table compares each with the ground-truth mask (and All data: every kind put back),
+# beside what GiB, LOF and DemInf remove of that kind. results/harm/table.md, figures/harm.png.
+HARM_KINDS ?= dropped hesitation missed_grasp partial_close placed_outside pushed_object
+HARM_SEEDS ?= 0 1 2
+define HARM_MASK_RULE
+$(P)data/harm/mask_oracle_subtask+$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py
+	$(PY) 04_score.py --method oracle_subtask --put-back $(1) --rho 0 --data $(P)data/demos.hdf5 \
+	    --bed $(P)data/bed.npz --segments $(P)data/segments.npz --figures "" --out $$@
+endef
+define HARM_RULES
+$(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt: $(P)data/harm/mask_oracle_subtask+$(1).npz $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
+$(P)results/harm/eval_oracle_subtask+$(1)_s$(2).json: $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt $(EVAL_DEPS)
+	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+endef
+define HARM_REF_RULE
+$(P)results/harm/eval_$(1)_s$(2).json: $(P)results/eval_$(1)_s$(2).json
+	mkdir -p $$(@D) && cp $$< $$@
+endef
+$(foreach k,$(HARM_KINDS),$(eval $(call HARM_MASK_RULE,$(k))))
+$(foreach k,$(HARM_KINDS),$(foreach s,$(HARM_SEEDS),$(eval $(call HARM_RULES,$(k),$(s)))))
+$(foreach m,oracle_subtask all,$(foreach s,$(HARM_SEEDS),$(eval $(call HARM_REF_RULE,$(m),$(s)))))
+HARM_EVALS := $(foreach k,$(HARM_KINDS),$(foreach s,$(HARM_SEEDS),$(P)results/harm/eval_oracle_subtask+$(k)_s$(s).json)) \
+              $(foreach m,oracle_subtask all,$(foreach s,$(HARM_SEEDS),$(P)results/harm/eval_$(m)_s$(s).json))
+
+harm: $(VENV)/.installed
+	$(MAKE) -j$(JOBS) $(HARM_EVALS) $(P)data/mask_gib.npz $(P)data/mask_lof.npz $(P)data/mask_deminf.npz
+	$(PY) 06_eval.py --summarize $(P)results/harm --reference oracle_subtask --detect $(P)data \
+	    --figure $(FIG)/harm.png
 
 # ---- learning curve: full-task success against the training budget ------------------
 # On collection seed LC_COLLECT (not the default data's 0), so the budget is not chosen on the

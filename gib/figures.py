@@ -475,7 +475,7 @@ def plot_success(agg, names, path, eps, labels, paired_difference, ref="gib"):
         ax2.set_yticklabels([labels.get(m, m) for m in others], fontsize=8)
         ax2.invert_yaxis()
         ax2.set_xlabel(f"{labels.get(ref, ref)} − method, full task\n(paired, 95% bootstrap CI)")
-        ax2.set_title("difference (green: GiB higher, red: lower, grey: no call)", fontsize=9)
+        ax2.set_title(f"difference (green: {labels.get(ref, ref)} higher, red: lower, grey: no call)", fontsize=9)
         ax2.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     save_figure(fig, path)

@@ -285,6 +285,40 @@ def test_summary_table_format(stage, tmp_path):
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_harm_table_compares_with_the_reference_and_shows_detection(stage, tmp_path):
+    """make harm's table: --reference oracle_subtask; each 'oracle_subtask+KIND' row shows the drop
+    (reference minus row) and, from the detect JSONs, how many bad subtasks of KIND each detector removes."""
+    ev = stage("06_eval")
+    d = tmp_path / "harm"
+    E = 10
+    for s in (0, 1):
+        fake_eval(d / f"eval_oracle_subtask_s{s}.json", "oracle_subtask", s, [1, 1, 0.9], 0.9, episodes=E,
+                  per_episode=np.arange(E) < 9)
+        # putting back the partial closes costs exactly 3 of 10 episodes in every seed
+        fake_eval(d / f"eval_oracle_subtask+partial_close_s{s}.json", "oracle_subtask+partial_close", s,
+                  [1, 1, 0.6], 0.6, episodes=E, per_episode=np.arange(E) < 6)
+    det = tmp_path / "data"
+    det.mkdir()
+    for m, (a, b) in (("gib", (1, 10)), ("lof", (4, 10))):
+        (det / f"detect_{m}.json").write_text(json.dumps({"recall_per_error_kind": {
+            "partial_close": {"removed": a, "total": b, "recall": a / b}}}))
+    ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--reference", "oracle_subtask", "--detect", str(det),
+                                          "--figure", str(tmp_path / "harm.png")]))
+    lines = (d / "table.md").read_text().splitlines()
+    header = next(ln for ln in lines if ln.startswith("| Method"))
+    assert "Oracle (subtask) − method (95% CI)" in header and header.endswith("GiB / LOF / DemInf removed of that kind |")
+    row = next(ln for ln in lines if ln.startswith("| GT mask, partial_close put back"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    import re
+
+    m = re.fullmatch(r"\+0\.30 \[([+-]\d\.\d\d), ([+-]\d\.\d\d)\]", cells[6])   # reference minus row
+    assert m and 0.0 <= float(m.group(1)) < 0.30 < float(m.group(2)) <= 1.0, cells[6]  # never negative per episode
+    assert cells[-1] == "1/10 / 4/10 / –"              # GiB, LOF, DemInf (no detect_deminf.json)
+    with pytest.raises(UserError, match="--reference lof: no eval_lof_s"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--reference", "lof",
+                                              "--figure", str(tmp_path / "x.png")]))
+
+
 def test_summary_figure_never_overwrites_an_evaluation(stage, tmp_path):
     ev = stage("06_eval")
     d = tmp_path / "results"
