@@ -20,7 +20,7 @@ RHOS     ?= 0 10 20 30 40 50 60
 JOBS     ?= 2
 THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm clean
+.PHONY: reproduce test venv rho-sweep learning-curve harm headroom clean
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -132,6 +132,50 @@ harm: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(HARM_EVALS) $(P)data/mask_gib.npz $(P)data/mask_lof.npz $(P)data/mask_deminf.npz
 	$(PY) 06_eval.py --summarize $(P)results/harm --reference oracle_subtask --detect $(P)data \
 	    --figure $(FIG)/harm.png
+
+# ---- headroom study (issue #10): which crowd composition leaves room for subtask curation ----------
+# make headroom: on held-out collection seed HR_COLLECT (never the default's 0), for each number of
+# expert demos x lay demos, All data, Oracle, BED and the ground-truth subtask mask, HR_SEEDS training
+# seeds each; one table per composition (headroom/e<E>_l<L>/results/table.md: the ground-truth mask
+# minus each, paired 95% intervals) and all of them in headroom/headroom.md. GiB is not trained here:
+# the composition is chosen without looking at it.
+HR_COLLECT ?= 101
+HR_EXPERT  ?= 0 5 10 20
+HR_LAY     ?= 40 60 80
+HR_SEEDS   ?= 0 1 2
+HR_MASKS   := all oracle bed oracle_subtask
+HR := headroom
+# $(1) expert demos, $(2) lay demos
+define HR_DATA_RULES
+$(HR)/e$(1)_l$(2)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
+	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --seed $(HR_COLLECT) --out $$@ --figures ""
+$(HR)/e$(1)_l$(2)/data/bed.npz: $(HR)/e$(1)_l$(2)/data/demos.hdf5 02_bed.py gib/nets.py
+	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 --figures ""
+$(HR)/e$(1)_l$(2)/data/segments.npz: $(HR)/e$(1)_l$(2)/data/demos.hdf5 03_segment.py
+	$(PY) 03_segment.py --data $$< --out $$@ --source heuristic --figure ""
+$(HR)/e$(1)_l$(2)/data/mask_%.npz: $(HR)/e$(1)_l$(2)/data/bed.npz $(HR)/e$(1)_l$(2)/data/segments.npz 04_score.py
+	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(HR)/e$(1)_l$(2)/data/demos.hdf5 \
+	    --bed $(HR)/e$(1)_l$(2)/data/bed.npz --segments $(HR)/e$(1)_l$(2)/data/segments.npz --figures "" --out $$@
+$(HR)/e$(1)_l$(2)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(HR)/e$(1)_l$(2)/results/eval_$(m)_s$(s).json))
+	$(PY) 06_eval.py --summarize $(HR)/e$(1)_l$(2)/results --reference oracle_subtask \
+	    --figure $(HR)/e$(1)_l$(2)/success.png
+endef
+# $(1) expert, $(2) lay, $(3) mask, $(4) seed
+define HR_POLICY_RULES
+$(HR)/e$(1)_l$(2)/runs/policy_$(3)_s$(4).pt: $(HR)/e$(1)_l$(2)/data/mask_$(3).npz $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(HR)/e$(1)_l$(2)/data/demos.hdf5 --mask $$< --seed $(4) --threads $(THREADS) --out $$@
+$(HR)/e$(1)_l$(2)/results/eval_$(3)_s$(4).json: $(HR)/e$(1)_l$(2)/runs/policy_$(3)_s$(4).pt $(EVAL_DEPS)
+	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+endef
+$(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(eval $(call HR_DATA_RULES,$(e),$(l)))))
+$(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),\
+  $(eval $(call HR_POLICY_RULES,$(e),$(l),$(m),$(s)))))))
+HR_TABLES := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(HR)/e$(e)_l$(l)/results/table.md))
+
+headroom: $(VENV)/.installed
+	$(MAKE) -j$(JOBS) $(HR_TABLES)
+	for t in $(HR_TABLES); do echo "## $$t"; cat $$t; echo; done > $(HR)/headroom.md
+	@cat $(HR)/headroom.md
 
 # ---- learning curve: full-task success against the training budget ------------------
 # On collection seed LC_COLLECT (not the default data's 0), so the budget is not chosen on the
