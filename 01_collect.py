@@ -640,7 +640,8 @@ def main(args):
     check_range("seed", args.seed, 0, 2**32 - 1)
     figs = args.figures
     check_paths({}, {"--out": args.out, "--figures collect_paths.png": figs and os.path.join(figs, "collect_paths.png"),
-                     "--figures collect_frames.png": figs and os.path.join(figs, "collect_frames.png")})
+                     "--figures collect_frames.png": figs and os.path.join(figs, "collect_frames.png"),
+                     "--figures collect_users.png": figs and args.lay_users and os.path.join(figs, "collect_users.png")})
 
     env = DrawerEnv(obs=args.obs, seed=args.seed, image_size=args.image_size)
     root = np.random.default_rng(args.seed)
@@ -716,6 +717,11 @@ def main(args):
 
         plot_collect_paths(demos, os.path.join(args.figures, "collect_paths.png"), ERROR_NAMES)
         print(f"wrote {os.path.join(args.figures, 'collect_paths.png')}")
+        if users:
+            from gib.figures import plot_collect_users
+
+            plot_collect_users(demos, os.path.join(args.figures, "collect_users.png"))
+            print(f"wrote {os.path.join(args.figures, 'collect_users.png')}")
         # show a lay demo with two errors if there is one (else any lay demo)
         shown = max(lay, key=lambda d: (int((d["good"] == 0).sum()), d["success"]), default=None)
         if shown is not None:

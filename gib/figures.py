@@ -103,6 +103,40 @@ def plot_collect_paths(demos, path, error_names):
     save_figure(fig, path)
 
 
+def demo_habits(d):
+    """What a demo shows of its demonstrator's habits, measured from the data: the median hand
+    speed while moving (m per step) and the carry height (90th percentile of the hand's height)."""
+    p = np.asarray(d["obs"]["robot0_eef_pos"], float)
+    v = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    moving = v[v > 0.002]
+    return float(np.median(moving)) if len(moving) else 0.0, float(np.percentile(p[:, 2], 90))
+
+
+def plot_collect_users(demos, path):
+    """01 --config crowd: one dot per demo at its measured speed and carry height, coloured by its
+    operator; hollow where the demo has a bad subtask. A user's demos cluster; users differ."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    ops = sorted({d["operator"] for d in demos}, key=lambda o: (o != "expert", o))
+    colors = dict(zip(ops, ["0.3"] + [plt.cm.tab10(i) for i in range(len(ops))]))
+    for op in ops:
+        mine = [d for d in demos if d["operator"] == op]
+        h = np.array([demo_habits(d) for d in mine])
+        bad = np.array([bool((np.asarray(d["good"]) == 0).any()) for d in mine])
+        c = colors[op]
+        ax.scatter(1000 * h[~bad, 0], h[~bad, 1], color=c, s=30, label=f"{op} ({len(mine)}; filled: no bad subtask)"
+                   if (~bad).any() else None)
+        ax.scatter(1000 * h[bad, 0], h[bad, 1], facecolors="none", edgecolors=[c], s=30,
+                   label=None if (~bad).any() else f"{op} ({len(mine)})")
+    ax.set(xlabel="median hand speed while moving (mm per 20 Hz step)", ylabel="carry height (m, 90th percentile of z)",
+           title="01 --config crowd: each demonstrator's habits, one dot per demo\n(hollow: the demo has a bad subtask)")
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def plot_collect_frames(env, demo, path, error_names, n=10):
     """A filmstrip of one lay demo, replayed from its `states`: each frame names its subtask and label."""
     plt = pyplot()

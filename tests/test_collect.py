@@ -387,8 +387,23 @@ def test_hesitation_in_place_is_labelled(c, env):
 def crowd_h5(c, tmp_path_factory):
     out = tmp_path_factory.mktemp("crowd") / "crowd.hdf5"
     c.main(c.build_parser().parse_args(["--config", "crowd", "--n-expert", "1", "--n-lay", "9", "--lay-users", "3",
-                                        "--error-rate", "0.3", "--seed", "2", "--out", str(out), "--figures", ""]))
+                                        "--error-rate", "0.3", "--seed", "2", "--out", str(out),
+                                        "--figures", str(out.parent / "figs")]))
     return out
+
+
+def test_crowd_figure_and_measured_habits(crowd_h5):
+    from gib.figures import demo_habits
+
+    assert (crowd_h5.parent / "figs" / "collect_users.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # demo_habits on a hand path known by construction: 5 mm per step, then still, at up to 0.2 m
+    p = np.zeros((40, 3))
+    p[:30, 0] = 0.005 * np.arange(30)
+    p[30:, 0] = p[29, 0]
+    p[:, 2] = np.linspace(0.0, 0.2, 40)
+    speed, carry = demo_habits({"obs": {"robot0_eef_pos": p}})
+    assert speed == pytest.approx(np.hypot(0.005, 0.2 / 39), rel=1e-6)
+    assert carry == pytest.approx(np.percentile(p[:, 2], 90))
 
 
 def test_crowd_filter_keys_partition_the_demos(crowd_h5):
