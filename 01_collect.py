@@ -15,6 +15,7 @@ SpaceMouse. Here both are simulated:
       missed_grasp    pick   closes on air (too high or beside the broccoli), lifts, retries
       pushed_object   pick   wrong approach: comes in low from the side and shoves the broccoli, then re-picks
       hesitation      pick/close stops halfway and wanders with shaky motion for 1-2 s, then goes on
+                      (in the crowd also during transport, place)
       dropped         place  opens the gripper during transport; re-picks from the table (or gives up)
       placed_outside  place  releases the broccoli on the table beside the cabinet; re-picks (or gives up)
       partial_close   close  pushes the drawer only part of the way; pushes again (or gives up)
@@ -576,7 +577,7 @@ def write_hdf5(path, demos, env_args, users=()):
 CONFIGS = {
     # the paper's D12 counts: 40 expert + 30 lay demos from one pool of lay users, every lay demo
     # with >= 1 bad subtask (the Mug-like case: the expert demos alone are plenty)
-    "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=0.0),
+    "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=None),
     # the paper's study: one expert and five lay users with their own habits and error propensity;
     # good data is scarce and errors arise among ordinary demos. Deviation: these counts are
     # provisional (README, "Data sets"): the headroom study that is to choose them needs a converged
@@ -620,9 +621,15 @@ def build_parser():
 def resolve_config(args):
     """Fill the flags left at None from --config."""
     cfg = CONFIGS[args.config]
+    given_rate = getattr(args, "error_rate", None) is not None
     for k in ("n_expert", "n_lay", "lay_users", "error_rate"):
         if getattr(args, k, None) is None:
             setattr(args, k, cfg[k])
+    if args.lay_users and args.error_rate is None:  # users on top of the expert-rich config: the crowd's rate
+        args.error_rate = CONFIGS["crowd"]["error_rate"]
+    if given_rate and not args.lay_users:
+        raise UserError(f"--error-rate {args.error_rate} needs --lay-users > 0 (the expert-rich generator plans "
+                        "one or two bad subtasks per lay demo instead)")
     return args
 
 
@@ -635,13 +642,15 @@ def main(args):
     check_range("lay_users", args.lay_users, 0, 100)
     if args.lay_users and args.n_lay < args.lay_users:
         raise UserError(f"--n-lay {args.n_lay} is fewer than --lay-users {args.lay_users}: every user needs a demo")
-    check_range("error_rate", args.error_rate, 0.0, 0.95, what="a chance per subtask")
+    if args.lay_users:
+        check_range("error_rate", args.error_rate, 0.0, 0.95, what="a chance per subtask")
     check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
     check_range("seed", args.seed, 0, 2**32 - 1)
     figs = args.figures
     check_paths({}, {"--out": args.out, "--figures collect_paths.png": figs and os.path.join(figs, "collect_paths.png"),
                      "--figures collect_frames.png": figs and os.path.join(figs, "collect_frames.png"),
-                     "--figures collect_users.png": figs and args.lay_users and os.path.join(figs, "collect_users.png")})
+                     "--figures collect_users.png": os.path.join(figs, "collect_users.png") if figs and args.lay_users
+                     else None})
 
     env = DrawerEnv(obs=args.obs, seed=args.seed, image_size=args.image_size)
     root = np.random.default_rng(args.seed)

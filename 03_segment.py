@@ -145,12 +145,14 @@ def compare(hb: np.ndarray, eb: np.ndarray):
 
 
 def demo_groups(demos):
-    """Each demo's groups for the per-error-kind table: 'expert', or each error kind it contains."""
+    """Each demo's groups for the per-error-kind table: 'expert', each error kind it contains, or
+    'lay, error-free' (a labelled lay demo with no error)."""
     groups = []
     for d in demos:
         kinds = sorted({e for e in (d["gt_errors"] or []) if e})
         if d["operator"] == "expert" or not kinds:
-            groups.append(["lay, error-free" if is_lay(d["operator"]) else d["operator"] or "unlabelled"])
+            labelled = d["gt_errors"] is not None
+            groups.append(["lay, error-free" if is_lay(d["operator"]) and labelled else d["operator"] or "unlabelled"])
         else:
             groups.append(kinds)
     return groups

@@ -10,8 +10,9 @@ d over its steps; the rho highest-scoring subtasks get beta_ij = 0, all others 1
 --method picks the mask (all applied the same way, as in the paper):
   gib             Eq. 4-6 + Eq. 2 (this file).
   all             keep every subtask ("All data").
-  oracle          keep only the demos with no bad subtask ("Oracle", "Only Good"; in the
-                  expert-rich set these are the expert demos).
+  oracle          keep only the demos whose every subtask is labelled good ("Oracle", "Only
+                  Good": no bad and no never-attempted subtask; in the expert-rich set these
+                  are the expert demos).
   oracle_subtask  drop exactly the ground-truth bad subtasks (GiB's upper bound; not in the paper).
   bed             drop every subtask of demos with w_binary = 0 (BED, stage 02).
   lof             LocalOutlierFactor per subtask, top rho dropped (gib/baselines.py).
@@ -128,7 +129,9 @@ def aggregate_d(d, aggregate="mean", ref_len=1.0):
         return float(d.mean())                 # "averaging across the subtask"
     if aggregate == "p90":
         return float(np.percentile(d, 90))
-    return float(d.sum() / ref_len)
+    if aggregate == "sum":
+        return float(d.sum() / ref_len)
+    raise ValueError(f"unknown aggregate {aggregate!r}: mean, p90 or sum")
 
 
 # ----------------------------------------------------------------------------
@@ -155,16 +158,19 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
     w = 1 demo is scored by Eq. 4-6 Gaussians fitted *without* it (leave one demo out, so a demo
     does not vouch for itself), and the tolerance is median + n_mad * MAD (scaled to a std) of
     those scores: Hampel's outlier rule, n_mad = 3. rho is the number of present subtasks, of any
-    demo, scoring above their subtask's tolerance. Returns (rho, tolerance per subtask).
+    demo, whose out-of-sample score lies above their subtask's tolerance: the leave-one-out score
+    for a w = 1 demo, the ordinary Eq. 6 score for a w = 0 demo (it is never in the fit). rho is a
+    count only: Eq. 2 then removes the rho highest-scoring subtasks. Returns (rho, tolerance per subtask).
     """
     N, k, _ = B.shape
     _, scores, _ = gib_scores(z, B, w_binary, starts, cond_max, aggregate)
+    out_of_sample = scores.copy()
     tol = np.full(k, np.inf)
     for j in range(k):
         rows = [np.r_[subtask_rows(starts, B, i, j)] for i in range(N)]
         kept = [i for i in range(N) if w_binary[i] == 1 and len(rows[i])]
         if len(kept) < 3:
-            continue  # too few kept demos to estimate a tolerance: nothing of subtask j is removed
+            continue  # too few kept demos to estimate a tolerance: no subtask j counts toward rho
         loo = []
         for i in kept:
             X = z[np.concatenate([rows[m] for m in kept if m != i])]
@@ -172,9 +178,10 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
             ref_len = float(np.median([len(rows[m]) for m in kept if m != i]))
             loo.append(aggregate_d(mahalanobis(z[rows[i]], mu, Sigma_inv), aggregate, ref_len))  # Eq. (6)
         loo = np.array(loo)
+        out_of_sample[kept, j] = loo
         med = np.median(loo)
         tol[j] = med + n_mad * 1.4826 * np.median(np.abs(loo - med))
-    rho = int(((scores > tol[None, :]) & present).sum())
+    rho = int(((out_of_sample > tol[None, :]) & present).sum())
     return rho, tol
 
 
@@ -219,7 +226,8 @@ def mask_all(x: Inputs, args):
 
 
 def mask_oracle(x: Inputs, args):
-    """Oracle ("Only Good", the paper's Table II): keep every demo with no bad subtask, drop the rest whole.
+    """Oracle ("Only Good", the paper's Table II): keep every demo whose every subtask is labelled good
+    (no bad, no never-attempted subtask), drop the rest whole.
 
     Every subtask of a kept demo was attempted and labelled good (an error-free lay demo is kept);
     without ground-truth labels, the expert demos (the 'operator' attribute) are kept instead.
@@ -347,6 +355,9 @@ METHOD_LABELS = {"all": "All data", "oracle": "Oracle (only good demos)", "oracl
                  "lof": "LOF (per-subtask mean latent)", "gib": "GiB (Eq. 4-6)"}
 
 
+RHO_METHODS = {"gib", "lof", "deminf"}  # the masks that remove about rho subtasks; the others ignore it
+
+
 def summarize_detection(folder: Path) -> str:
     """One table of folder/detect_<method>.json for each of 04's methods: AUROC, precision and recall
     at rho, and the recall of every error kind (bad subtasks removed / bad subtasks of that kind)."""
@@ -354,11 +365,17 @@ def summarize_detection(folder: Path) -> str:
     if not files:
         raise UserError(f"no detect_<method>.json in {folder}: run 04_score.py --method <m> --rho <rho> first")
     runs = {}
+    need = ("rho", "auroc", "precision_at_rho", "recall_at_rho", "n_removed", "n_labelled", "n_bad")
     for name, f in files.items():
         try:
-            runs[name] = json.loads(f.read_text())
+            r = json.loads(f.read_text())
         except (OSError, ValueError) as e:
             raise UserError(f"{f}: not a detection JSON ({e.__class__.__name__}): rerun 04_score.py") from None
+        if not isinstance(r, dict) or any(k not in r for k in need) or \
+                not isinstance(r.get("recall_per_error_kind", {}), dict):
+            raise UserError(f"{f}: not a detection JSON of 04_score.py (needs {', '.join(need)}): "
+                            f"rerun 04_score.py --method {name}")
+        runs[name] = r
     order = list(runs)  # METHOD_LABELS' order: the baselines, then GiB
     kinds = sorted({k for r in runs.values() for k in r.get("recall_per_error_kind", {})})
     f = lambda v: "–" if v is None else f"{v:.3f}"  # noqa: E731
@@ -367,7 +384,8 @@ def summarize_detection(folder: Path) -> str:
     for m in order:
         r = runs[m]
         per = r.get("recall_per_error_kind", {})
-        cells = [METHOD_LABELS.get(m, m), str(r["rho"]), f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
+        rho = str(r["rho"]) if m in RHO_METHODS else "–"  # the other masks do not use rho
+        cells = [METHOD_LABELS.get(m, m), rho, f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
                  str(r["n_removed"])] + [f"{per[k]['removed']}/{per[k]['total']}" if k in per else "–" for k in kinds]
         lines.append("| " + " | ".join(cells) + " |")
     any_run = runs[order[0]]

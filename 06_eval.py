@@ -312,9 +312,14 @@ def harm_detection_cells(agg, detect_dir):
         f = Path(detect_dir) / f"detect_{m}.json"
         if f.is_file():
             try:
-                rec[m] = json.loads(f.read_text()).get("recall_per_error_kind", {})
+                r = json.loads(f.read_text())
             except ValueError:
-                raise UserError(f"{f}: not a detection JSON: rerun 04_score.py --method {m}") from None
+                r = None
+            per = r.get("recall_per_error_kind") if isinstance(r, dict) else None
+            if not isinstance(per, dict) or any(not isinstance(v, dict) or not {"removed", "total"} <= set(v)
+                                                for v in per.values()):
+                raise UserError(f"{f}: not a detection JSON of 04_score.py: rerun 04_score.py --method {m}")
+            rec[m] = per
     cells = {}
     for name in agg:
         if name.startswith("oracle_subtask+"):

@@ -10,6 +10,8 @@ export MUJOCO_GL ?= egl
 export MPLBACKEND ?= Agg
 
 SEEDS    ?= 0 1 2 3 4
+HARM_KINDS ?= dropped hesitation missed_grasp partial_close placed_outside pushed_object
+HARM_SEEDS ?= 0 1 2
 METHODS  ?= all oracle oracle_subtask bed deminf lof gib
 # rho: auto is 04's label-free rule (label_free_rho); an integer fixes it
 RHO      ?= auto
@@ -65,7 +67,7 @@ $(P)runs/policy_$(1)_s$(2).pt: $(P)data/mask_$(1).npz $(P)data/demos.hdf5 $(TRAI
 $(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
-$(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(eval $(call POLICY_RULES,$(m),$(s)))))
+$(foreach m,$(METHODS),$(foreach s,$(sort $(SEEDS) $(HARM_SEEDS)),$(eval $(call POLICY_RULES,$(m),$(s)))))
 
 EVALS := $(foreach m,$(METHODS),$(foreach s,$(SEEDS),$(P)results/eval_$(m)_s$(s).json))
 
@@ -73,7 +75,7 @@ $(P)results/table.md: $(EVALS)
 	$(PY) 06_eval.py --summarize $(P)results/ --figure $(FIG)/success.png
 
 # every mask's detection metrics in one table (recall by error kind included)
-$(P)data/detection.md: $(foreach m,$(METHODS),$(P)data/mask_$(m).npz)
+$(P)data/detection.md: $(foreach m,$(METHODS),$(P)data/mask_$(m).npz) 04_score.py
 	$(PY) 04_score.py --summarize $(P)data/
 
 reproduce: $(VENV)/.installed
@@ -82,31 +84,30 @@ reproduce: $(VENV)/.installed
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
-data/mask_gib_rho$(1).npz: data/demos.hdf5 data/bed.npz data/segments.npz 04_score.py
-	$(PY) 04_score.py --method gib --rho $(1) --data data/demos.hdf5 --bed data/bed.npz --segments data/segments.npz \
-	    --figures "" --detect-out data/detect_gib_rho$(1).json --out $$@
+$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py
+	$(PY) 04_score.py --method gib --rho $(1) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
+	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
 endef
 define RHO_RULES
-runs/policy_gib_rho$(1)_s$(2).pt: data/mask_gib_rho$(1).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
-results/rho/eval_gib_rho$(1)_s$(2).json: runs/policy_gib_rho$(1)_s$(2).pt $(EVAL_DEPS)
+$(P)runs/policy_gib_rho$(1)_s$(2).pt: $(P)data/mask_gib_rho$(1).npz $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
+$(P)results/rho/eval_gib_rho$(1)_s$(2).json: $(P)runs/policy_gib_rho$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach r,$(RHOS),$(eval $(call RHO_MASK_RULE,$(r))))
 $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
 
-RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),results/rho/eval_gib_rho$(r)_s$(s).json))
+RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(P)results/rho/eval_gib_rho$(r)_s$(s).json))
 
 rho-sweep: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(RHO_EVALS)
-	$(PY) 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
+	$(PY) 06_eval.py --rho-sweep $(P)results/rho/ --out $(FIG)/rho_sweep.png
 
 # ---- which errors hurt (issue #13): the ground-truth subtask mask with one error kind put back ----
 # make harm CONFIG=crowd: per kind, a policy per seed on the ground-truth mask plus that kind's bad
 # subtasks; the table compares each with the ground-truth mask (and All data: every kind put back),
 # beside what GiB, LOF and DemInf remove of that kind. results/harm/table.md, figures/harm.png.
-HARM_KINDS ?= dropped hesitation missed_grasp partial_close placed_outside pushed_object
-HARM_SEEDS ?= 0 1 2
+# (HARM_KINDS and HARM_SEEDS are set at the top; a kind absent from the data is refused by 04)
 define HARM_MASK_RULE
 $(P)data/harm/mask_oracle_subtask+$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py
 	$(PY) 04_score.py --method oracle_subtask --put-back $(1) --rho 0 --data $(P)data/demos.hdf5 \
@@ -216,4 +217,4 @@ learning-curve: $(VENV)/.installed
 	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out figures/learning_curve.png | tee $(LC)/learning_curve.txt
 
 clean:
-	rm -rf data runs results crowd
+	rm -rf data runs results crowd headroom  # not lc/: the learning curve's policies take hours

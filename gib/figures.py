@@ -119,7 +119,8 @@ def plot_collect_users(demos, path):
 
     fig, ax = plt.subplots(figsize=(7, 4.8))
     ops = sorted({d["operator"] for d in demos}, key=lambda o: (o != "expert", o))
-    colors = dict(zip(ops, ["0.3"] + [plt.cm.tab10(i) for i in range(len(ops))]))
+    lay = [o for o in ops if o != "expert"]
+    colors = {"expert": "0.3", **{o: plt.cm.tab10(i % 10) for i, o in enumerate(lay)}}
     for op in ops:
         mine = [d for d in demos if d["operator"] == op]
         h = np.array([demo_habits(d) for d in mine])

@@ -290,9 +290,47 @@ def test_summarize_detection_tabulates_every_method_with_recall_by_kind(score, t
     table = [ln for ln in lines if ln.startswith("| ")]
     assert table[0] == ("| method | rho | subtask AUROC | precision at rho | recall at rho | removed | dropped "
                         "| hesitation |")
-    assert table[1] == "| All data | 3 | 0.500 | – | 0.000 | 0 | 0/2 | – |"      # baselines first, a missing kind '–'
+    assert table[1] == "| All data | – | 0.500 | – | 0.000 | 0 | 0/2 | – |"  # baselines first; All ignores rho; a kind absent: –
     assert table[2] == "| GiB (Eq. 4-6) | 3 | 0.900 | 0.667 | 0.500 | 3 | 2/2 | 0/2 |"
     assert len(table) == 3
+
+
+def test_summarize_refuses_a_malformed_detection_json(score, tmp_path):
+    for bad in ("{}", "[1, 2]", '{"rho": 1, "auroc": 0.5, "precision_at_rho": null, "recall_at_rho": 0, '
+                                '"n_removed": 0, "n_labelled": 3, "n_bad": 1, "recall_per_error_kind": [1]}'):
+        (tmp_path / "detect_gib.json").write_text(bad)
+        with pytest.raises(UserError, match="detect_gib.json: not a detection JSON"):
+            score.main(score.build_parser().parse_args(["--summarize", str(tmp_path)]))
+    assert not (tmp_path / "detection.md").exists()
+
+
+def test_rho_auto_and_put_back_through_main(score, pipeline):
+    """--rho auto stores the rule's rho (label_free_rho on the same inputs) in the mask and the detection
+    JSON; --put-back KIND keeps exactly the bad subtasks of that kind in the ground-truth mask."""
+    import json
+
+    res, m = run(score, pipeline, "gib", "auto")
+    x_rho = int(m["rho"])
+    bed, seg = np.load(pipeline["bed"]), np.load(pipeline["seg"])
+    ends = bed["episode_ends"]
+    starts = np.r_[0, ends[:-1]]
+    B = seg["bounds"]
+    present = B[:, :, 1] > B[:, :, 0]
+    expect, _ = score.label_free_rho(bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6)
+    assert 0 < x_rho == expect and int((m["beta"] == 0).sum()) == expect
+    assert json.loads((pipeline["tmp"] / "detect_gib.json").read_text())["rho"] == expect
+    D = load_demos(pipeline["h5"])
+    errs = [d["gt_errors"] for d in D["demos"]]
+    good = np.array([d["gt_subtask_good"] for d in D["demos"]])
+    kind = next(e for row in errs for e in row if e)
+    _, pm = run(score, pipeline, "oracle_subtask", 0, "--put-back", kind)
+    assert str(pm["method"]) == f"oracle_subtask+{kind}"
+    put = np.array([[e == kind for e in row] for row in errs])
+    np.testing.assert_array_equal(pm["beta"] == 0, (good == 0) & ~put)
+    with pytest.raises(UserError, match="--put-back nope: no bad subtask of that kind"):
+        run(score, pipeline, "oracle_subtask", 0, "--put-back", "nope")
+    with pytest.raises(UserError, match="--put-back is for --method oracle_subtask"):
+        run(score, pipeline, "gib", 3, "--put-back", kind)
 
 
 def test_rho_required_unless_summarize(score, tmp_path):
@@ -304,13 +342,15 @@ def test_rho_required_unless_summarize(score, tmp_path):
 
 def test_label_free_rho_matches_an_independent_computation(score):
     """--rho auto: leave-one-out Eq. 4-6 scores of the w = 1 demos -> median + 3 MAD per subtask ->
-    count of present subtasks above it; recomputed here with np.cov and scipy's Mahalanobis."""
+    count of present subtasks whose out-of-sample score (leave-one-out for w = 1 demos) is above it;
+    recomputed here with np.cov and scipy's Mahalanobis."""
     rng = np.random.default_rng(0)
     N, T, D = 14, 6, 2
     w_binary = np.array([1] * 10 + [0] * 4)
     z = rng.normal(size=(N * T, D))
-    z[10 * T:12 * T] += 8.0                     # two demos far off in both subtasks: 4 subtasks out
-    z[12 * T + 3:13 * T] += 8.0                 # one demo off in its second subtask only: 1 more
+    z[10 * T:12 * T] += 8.0                     # two w = 0 demos far off in both subtasks
+    z[12 * T + 3:13 * T] += 8.0                 # a w = 0 demo off in its second subtask only
+    z[0:3] += 2.0                               # a KEPT demo off in its first subtask: it inflates its own fit
     starts = np.arange(N) * T
     B = np.tile(np.array([[0, 3], [3, 6]]), (N, 1, 1))
     present = np.ones((N, 2), bool)
@@ -321,12 +361,20 @@ def test_label_free_rho_matches_an_independent_computation(score):
         VI = np.linalg.inv(np.cov(X.T))
         return np.mean([scipy_mahalanobis(r, X.mean(0), VI) for r in z[rows]])
 
-    expect_tol = []
+    kept = np.flatnonzero(w_binary == 1)
+    expect_tol, n_oos, n_in = [], 0, 0
     for j in range(2):
         rows = [starts[i] + np.arange(B[i, j, 0], B[i, j, 1]) for i in range(N)]
-        kept = np.flatnonzero(w_binary == 1)
         loo = np.array([mean_d(rows[i], np.concatenate([rows[m] for m in kept if m != i])) for i in kept])
         med = np.median(loo)
-        expect_tol.append(med + 3 * 1.4826 * np.median(np.abs(loo - med)))
+        t = med + 3 * 1.4826 * np.median(np.abs(loo - med))
+        expect_tol.append(t)
+        fit_all = np.concatenate([rows[m] for m in kept])
+        in_sample = np.array([mean_d(rows[i], fit_all) for i in range(N)])
+        oos = in_sample.copy()
+        oos[kept] = loo
+        n_oos += int((oos > t).sum())
+        n_in += int((in_sample > t).sum())
     np.testing.assert_allclose(tol, expect_tol, rtol=1e-9)
-    assert rho == 5
+    assert n_oos != n_in          # the planted kept demo hides in-sample: the test tells the two apart
+    assert rho == n_oos == 6

@@ -23,6 +23,8 @@ def rules(x, scores, cond_max):
     w1 = (x.w_binary == 1)[:, None] & present
     out = {}
     loo = loo_null(x, cond_max)
+    # out-of-sample scores: leave-one-out for the w = 1 demos (as 04's label_free_rho counts)
+    oos = np.where(np.isnan(loo), scores, loo)
     for name, thr in [
         ("w1_max", [np.nanmax(np.where(w1[:, j], scores[:, j], np.nan)) for j in range(3)]),
         ("w1_q95", [np.nanpercentile(np.where(w1[:, j], scores[:, j], np.nan), 95) for j in range(3)]),
@@ -33,7 +35,8 @@ def rules(x, scores, cond_max):
         ("all_med+3mad", [np.nanmedian(scores[present[:, j], j]) + 3 * 1.4826 * np.nanmedian(np.abs(scores[present[:, j], j] - np.nanmedian(scores[present[:, j], j]))) for j in range(3)]),
     ]:
         thr = np.array(thr)
-        out[name] = int(((scores > thr[None]) & present).sum())
+        sc = oos if name.startswith("loo_") else scores
+        out[name] = int(((sc > thr[None]) & present).sum())
     out["n_w0_demos"] = int((x.w_binary == 0).sum())
     return out
 
