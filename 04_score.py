@@ -551,8 +551,8 @@ def main(args):
     if args.rho == "auto":  # the same rule for every method, so masks of one data set share their rho
         args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
                                        aggregate=args.aggregate)
-        print(f"--rho auto: rho = {args.rho} (present subtasks above their tolerance, median + 3 MAD of the "
-              f"leave-one-out scores of the w = 1 demos: " + ", ".join(
+        print(f"--rho auto: rho = {args.rho} (present subtasks whose out-of-sample score is above their tolerance, "
+              f"median + 3 MAD of the leave-one-out scores of the w = 1 demos: " + ", ".join(
                   f"{n} {t:.2f}" for n, t in zip(x.subtask_names, tol)) + ")")
     if args.rho > n_present:
         raise UserError(f"--rho {args.rho} exceeds the {n_present} subtasks present "
