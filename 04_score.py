@@ -48,9 +48,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gib.io import (LOWDIM_KEYS, UserError, atomic_path, check_demo_names, check_paths, check_range, demo_starts,
-                    episode_ends, is_lay, load_demos, load_npz, obs_keys_of, require_finite, run_cli, save_json,
-                    save_npz, seed_everything, subtask_rows)
+from gib.io import (LOWDIM_KEYS, UserError, atomic_path, beta_digest, check_demo_names, check_detect_matches_mask,
+                    check_paths, check_range, demo_starts, episode_ends, is_lay, load_demos, load_npz, obs_keys_of,
+                    require_finite, run_cli, save_json, save_npz, seed_everything, subtask_rows)
 
 
 # ----------------------------------------------------------------------------
@@ -375,6 +375,7 @@ def summarize_detection(folder: Path) -> str:
                 not isinstance(r.get("recall_per_error_kind", {}), dict):
             raise UserError(f"{f}: not a detection JSON of 04_score.py (needs {', '.join(need)}): "
                             f"rerun 04_score.py --method {name}")
+        check_detect_matches_mask(f, r, folder / r.get("mask", f"mask_{name}.npz"), name)
         runs[name] = r
     order = list(runs)  # METHOD_LABELS' order: the baselines, then GiB
     kinds = sorted({k for r in runs.values() for k in r.get("recall_per_error_kind", {})})
@@ -572,7 +573,8 @@ def main(args):
     metrics = None
     if x.has_gt:
         metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
-        metrics.update(method=name, data=str(args.data), segments=str(args.segments))
+        metrics.update(method=name, data=str(args.data), segments=str(args.segments), mask=out.name,
+                       beta_sha256=beta_digest(beta))
         print_metrics(name, metrics)
     else:
         print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")

@@ -46,8 +46,8 @@ from tqdm import tqdm
 
 from gib.diffusion import flat_obs
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
-from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, require_file, require_finite,
-                    run_cli, save_json)
+from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_detect_matches_mask, check_paths, require_file,
+                    require_finite, run_cli, save_json)
 
 EVAL_SEED_BASE = 10_000
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
@@ -319,6 +319,7 @@ def harm_detection_cells(agg, detect_dir):
             if not isinstance(per, dict) or any(not isinstance(v, dict) or not {"removed", "total"} <= set(v)
                                                 for v in per.values()):
                 raise UserError(f"{f}: not a detection JSON of 04_score.py: rerun 04_score.py --method {m}")
+            check_detect_matches_mask(f, r, Path(detect_dir) / r.get("mask", f"mask_{m}.npz"), m)
             rec[m] = per
     cells = {}
     for name in agg:

@@ -40,6 +40,30 @@ LOWDIM_KEYS = ["robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robo
 IMAGE_KEYS = ["agentview_image", "robot0_eye_in_hand_image"]
 
 
+def beta_digest(beta) -> str:
+    """A fingerprint of a mask's beta: 04's detect_<m>.json carries it, so a table never pairs a
+    detection report with a mask from another run (a kill between 04's two writes)."""
+    import hashlib
+
+    return hashlib.sha256(np.ascontiguousarray(beta, dtype=np.int8).tobytes()).hexdigest()[:16]
+
+
+def check_detect_matches_mask(detect_path, report: dict, mask_path, method: str):
+    """UserError when the detection report `report` (read from detect_path) names a beta fingerprint
+    that the mask beside it does not have. Reports without one (older 04) and absent masks pass."""
+    mask_path = Path(mask_path)
+    if "beta_sha256" not in report or not mask_path.is_file():
+        return
+    try:
+        with np.load(mask_path) as z:
+            same = beta_digest(z["beta"]) == report["beta_sha256"]
+    except (OSError, ValueError, KeyError):
+        same = False
+    if not same:
+        raise UserError(f"{detect_path} does not describe {mask_path} (another run's beta): rerun 04_score.py "
+                        f"--method {method}")
+
+
 def is_lay(operator) -> bool:
     """A non-expert operator: 'lay' (the expert-rich set's one pool) or 'lay_1' ... 'lay_5' (the crowd's users)."""
     return isinstance(operator, str) and (operator == "lay" or re.fullmatch(r"lay_\d+", operator) is not None)

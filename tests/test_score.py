@@ -304,6 +304,18 @@ def test_summarize_refuses_a_malformed_detection_json(score, tmp_path):
     assert not (tmp_path / "detection.md").exists()
 
 
+def test_summarize_refuses_a_detection_json_from_another_run_than_its_mask(score, pipeline):
+    """A kill between 04's two writes could leave a new mask beside an old detect JSON: --summarize
+    checks the JSON's beta fingerprint against the mask beside it."""
+    run(score, pipeline, "gib", 3)
+    score.main(score.build_parser().parse_args(["--summarize", str(pipeline["tmp"])]))  # a matching pair: fine
+    first = (pipeline["tmp"] / "detect_gib.json").read_text()
+    run(score, pipeline, "gib", 5)                                   # another run: a new pair
+    (pipeline["tmp"] / "detect_gib.json").write_text(first)         # ... with the old report put back
+    with pytest.raises(UserError, match="detect_gib.json does not describe .*mask_gib.npz"):
+        score.main(score.build_parser().parse_args(["--summarize", str(pipeline["tmp"])]))
+
+
 def test_rho_auto_and_put_back_through_main(score, pipeline):
     """--rho auto stores the rule's rho (label_free_rho on the same inputs) in the mask and the detection
     JSON; --put-back KIND keeps exactly the bad subtasks of that kind in the ground-truth mask."""
