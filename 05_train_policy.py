@@ -34,7 +34,11 @@ from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_o
 from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, load_demos,
                     load_npz, run_cli, save_torch, seed_everything)
 
-DEFAULT_STEPS = 3000
+# Deviation: the paper trains 200 epochs. 12000 steps of batch 128 (~100 epochs of the default data)
+# is the largest budget of figures/learning_curve.png: the Oracle mask is near its ceiling by 6000
+# steps, but All data still rises at 12000 (0.43 -> 0.76 from 6000), so this is not shown to be a
+# plateau. It was 3000 until the learning curve showed how far from finished that is.
+DEFAULT_STEPS = 12000
 DEFAULTS = PolicyConfig(obs_dim=0)  # the policy's hyperparameters, documented once in gib/diffusion.py
 MASK_KEYS = ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho")
 

@@ -15,6 +15,10 @@ HARM_SEEDS ?= 0 1 2
 METHODS  ?= all oracle oracle_subtask bed deminf lof gib
 # rho: auto is 04's label-free rule (label_free_rho); an integer fixes it
 RHO      ?= auto
+# STEPS: 05's gradient steps (empty: 05's default, 12000, the largest budget of the learning
+# curve); e.g. make reproduce STEPS=3000 SEEDS=0 for a quick, undertrained look
+STEPS    ?=
+STEPS_FLAG := $(if $(STEPS),--steps $(STEPS))
 EPISODES ?= 100
 RHOS     ?= 0 10 20 30 40 50 60
 # Two policies train at once with one torch thread each: on 2 cores that is faster than one
@@ -63,7 +67,7 @@ $(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 
 define POLICY_RULES
 $(P)runs/policy_$(1)_s$(2).pt: $(P)data/mask_$(1).npz $(P)data/demos.hdf5 $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $(P)data/mask_$(1).npz --seed $(2) \
-	    --threads $(THREADS) --out $$@
+	    --threads $(THREADS) $(STEPS_FLAG) --out $$@
 $(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -90,7 +94,7 @@ $(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/seg
 endef
 define RHO_RULES
 $(P)runs/policy_gib_rho$(1)_s$(2).pt: $(P)data/mask_gib_rho$(1).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) --out $$@
 $(P)results/rho/eval_gib_rho$(1)_s$(2).json: $(P)runs/policy_gib_rho$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -115,7 +119,7 @@ $(P)data/harm/mask_oracle_subtask+$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz
 endef
 define HARM_RULES
 $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt: $(P)data/harm/mask_oracle_subtask+$(1).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) --out $$@
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) --out $$@
 $(P)results/harm/eval_oracle_subtask+$(1)_s$(2).json: $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -164,7 +168,7 @@ endef
 # $(1) expert, $(2) lay, $(3) mask, $(4) seed
 define HR_POLICY_RULES
 $(HR)/e$(1)_l$(2)/runs/policy_$(3)_s$(4).pt: $(HR)/e$(1)_l$(2)/data/mask_$(3).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(HR)/e$(1)_l$(2)/data/demos.hdf5 --mask $$< --seed $(4) --threads $(THREADS) --out $$@
+	$(PY) 05_train_policy.py --data $(HR)/e$(1)_l$(2)/data/demos.hdf5 --mask $$< --seed $(4) --threads $(THREADS) $(STEPS_FLAG) --out $$@
 $(HR)/e$(1)_l$(2)/results/eval_$(3)_s$(4).json: $(HR)/e$(1)_l$(2)/runs/policy_$(3)_s$(4).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -185,7 +189,7 @@ headroom: $(VENV)/.installed
 LC_COLLECT   ?= 1
 LC_MASKS     ?= oracle all
 LC_SEEDS     ?= 0 1
-LC_BUDGETS   ?= 300 600 1500 3000
+LC_BUDGETS   ?= 300 600 1500 3000 6000 12000
 LC_DENOISERS ?= unet
 LC := lc
 
