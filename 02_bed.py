@@ -358,8 +358,9 @@ def build_parser():
     g.add_argument("--size-weight", type=float, default=1.0,
                    help="the paper's k: strength of the size prior (m*N - sum w)^2")
     # Deviation: the paper sets m by hand. 0.5 says "no idea": it needs no labels (0.6 was the
-    # expert-rich set's true 40/70). On held-out collections GiB's detection with m = 0.5 matched or
-    # beat m = 0.6 in both data sets (README, "Label-free rho and m").
+    # expert-rich set's true 40/70). On held-out collections GiB's detection with m = 0.5 was better
+    # than with 0.6 on each crowd collection and within 0.007 AUROC on the expert-rich ones (README,
+    # "Label-free rho and m").
     g.add_argument("--m", type=float, default=0.5,
                    help="expected FRACTION of good demos, in (0, 1]; 0.5 without knowledge of the data")
     g.add_argument("--latent-dim", type=int, default=32, help="the paper's d: latent dimension of z")

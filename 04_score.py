@@ -41,16 +41,15 @@ Example:
 from __future__ import annotations
 
 import argparse
-import json
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gib.io import (LOWDIM_KEYS, UserError, atomic_path, beta_digest, check_demo_names, check_detect_matches_mask,
-                    check_paths, check_range, demo_starts, episode_ends, is_lay, load_demos, load_npz, obs_keys_of,
-                    require_finite, run_cli, save_json, save_npz, seed_everything, subtask_rows)
+from gib.io import (LOWDIM_KEYS, UserError, atomic_path, beta_digest, check_demo_names, check_paths,
+                    check_range, demo_starts, episode_ends, is_lay, load_demos, load_detect_report, load_npz,
+                    obs_keys_of, require_finite, run_cli, save_json, save_npz, seed_everything, subtask_rows)
 
 
 # ----------------------------------------------------------------------------
@@ -127,6 +126,8 @@ def aggregate_d(d, aggregate="mean", ref_len=1.0):
     """
     if aggregate == "mean":
         return float(d.mean())                 # "averaging across the subtask"
+    # Deviation (opt-in, measured in README "Scoring variants"): the paper averages; p90 and sum
+    # weigh a subtask's abnormal steps more, which the mean dilutes.
     if aggregate == "p90":
         return float(np.percentile(d, 90))
     if aggregate == "sum":
@@ -254,7 +255,7 @@ def mask_oracle_subtask(x: Inputs, args):
     if not x.has_gt:
         raise UserError(f"--method oracle_subtask needs gt_subtask_good on every demo in {args.data}")
     bad = x.gt_good == 0
-    if getattr(args, "put_back", None):
+    if args.put_back:
         kinds = {e for row in x.gt_errors for e in row if e}
         if args.put_back not in kinds:
             raise UserError(f"--put-back {args.put_back}: no bad subtask of that kind in {args.data} "
@@ -364,19 +365,8 @@ def summarize_detection(folder: Path) -> str:
     files = {m: folder / f"detect_{m}.json" for m in METHOD_LABELS if (folder / f"detect_{m}.json").is_file()}
     if not files:
         raise UserError(f"no detect_<method>.json in {folder}: run 04_score.py --method <m> --rho <rho> first")
-    runs = {}
     need = ("rho", "auroc", "precision_at_rho", "recall_at_rho", "n_removed", "n_labelled", "n_bad")
-    for name, f in files.items():
-        try:
-            r = json.loads(f.read_text())
-        except (OSError, ValueError) as e:
-            raise UserError(f"{f}: not a detection JSON ({e.__class__.__name__}): rerun 04_score.py") from None
-        if not isinstance(r, dict) or any(k not in r for k in need) or \
-                not isinstance(r.get("recall_per_error_kind", {}), dict):
-            raise UserError(f"{f}: not a detection JSON of 04_score.py (needs {', '.join(need)}): "
-                            f"rerun 04_score.py --method {name}")
-        check_detect_matches_mask(f, r, folder / r.get("mask", f"mask_{name}.npz"), name)
-        runs[name] = r
+    runs = {name: load_detect_report(f, name, need) for name, f in files.items()}
     order = list(runs)  # METHOD_LABELS' order: the baselines, then GiB
     kinds = sorted({k for r in runs.values() for k in r.get("recall_per_error_kind", {})})
     f = lambda v: "–" if v is None else f"{v:.3f}"  # noqa: E731
@@ -526,9 +516,9 @@ def main(args):
         return text
     if args.rho is None:
         raise UserError("--rho is required: the number of subtasks to remove (e.g. --rho 40)")
-    if getattr(args, "put_back", None) and args.method != "oracle_subtask":
+    if args.put_back and args.method != "oracle_subtask":
         raise UserError(f"--put-back is for --method oracle_subtask (the harm study), not {args.method}")
-    name = args.method + (f"+{args.put_back}" if getattr(args, "put_back", None) else "")  # the mask's method
+    name = args.method + (f"+{args.put_back}" if args.put_back else "")  # the mask's method
     out = Path(args.out or f"data/mask_{name}.npz")
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")

@@ -46,7 +46,7 @@ from tqdm import tqdm
 
 from gib.diffusion import flat_obs
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
-from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_detect_matches_mask, check_paths, require_file,
+from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, load_detect_report, require_file,
                     require_finite, run_cli, save_json)
 
 EVAL_SEED_BASE = 10_000
@@ -311,16 +311,7 @@ def harm_detection_cells(agg, detect_dir):
     for m in ("gib", "lof", "deminf"):
         f = Path(detect_dir) / f"detect_{m}.json"
         if f.is_file():
-            try:
-                r = json.loads(f.read_text())
-            except ValueError:
-                r = None
-            per = r.get("recall_per_error_kind") if isinstance(r, dict) else None
-            if not isinstance(per, dict) or any(not isinstance(v, dict) or not {"removed", "total"} <= set(v)
-                                                for v in per.values()):
-                raise UserError(f"{f}: not a detection JSON of 04_score.py: rerun 04_score.py --method {m}")
-            check_detect_matches_mask(f, r, Path(detect_dir) / r.get("mask", f"mask_{m}.npz"), m)
-            rec[m] = per
+            rec[m] = load_detect_report(f, m, need=("recall_per_error_kind",))["recall_per_error_kind"]
     cells = {}
     for name in agg:
         if name.startswith("oracle_subtask+"):

@@ -48,20 +48,32 @@ def beta_digest(beta) -> str:
     return hashlib.sha256(np.ascontiguousarray(beta, dtype=np.int8).tobytes()).hexdigest()[:16]
 
 
-def check_detect_matches_mask(detect_path, report: dict, mask_path, method: str):
-    """UserError when the detection report `report` (read from detect_path) names a beta fingerprint
-    that the mask beside it does not have. Reports without one (older 04) and absent masks pass."""
-    mask_path = Path(mask_path)
-    if "beta_sha256" not in report or not mask_path.is_file():
-        return
+def load_detect_report(path, method: str, need=()) -> dict:
+    """04's detect_<method>.json, checked: a JSON object with the keys `need`, a recall_per_error_kind of
+    {kind: {removed, total, ...}}, and, when it names its mask's beta fingerprint and that mask lies
+    beside it, the same beta (a kill between 04's two writes must not pair a report with another run's
+    mask; reports without a fingerprint, from older 04, pass). One-line UserError otherwise."""
+    path = Path(path)
+    fix = f"rerun 04_score.py --method {method}"
     try:
-        with np.load(mask_path) as z:
-            same = beta_digest(z["beta"]) == report["beta_sha256"]
-    except (OSError, ValueError, KeyError):
-        same = False
-    if not same:
-        raise UserError(f"{detect_path} does not describe {mask_path} (another run's beta): rerun 04_score.py "
-                        f"--method {method}")
+        r = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise UserError(f"{path}: not a detection JSON ({e.__class__.__name__}): {fix}") from None
+    per = r.get("recall_per_error_kind", {}) if isinstance(r, dict) else None
+    if (not isinstance(per, dict) or any(k not in r for k in need)
+            or any(not isinstance(v, dict) or not {"removed", "total"} <= set(v) for v in per.values())):
+        raise UserError(f"{path}: not a detection JSON of 04_score.py"
+                        + (f" (needs {', '.join(need)})" if need else "") + f": {fix}")
+    mask_path = path.parent / r.get("mask", f"mask_{method}.npz")
+    if "beta_sha256" in r and mask_path.is_file():
+        try:
+            with np.load(mask_path) as z:
+                same = beta_digest(z["beta"]) == r["beta_sha256"]
+        except (OSError, ValueError, KeyError):
+            same = False
+        if not same:
+            raise UserError(f"{path} does not describe {mask_path} (another run's beta): {fix}")
+    return r
 
 
 def is_lay(operator) -> bool:
