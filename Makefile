@@ -140,42 +140,47 @@ harm: $(VENV)/.installed
 
 # ---- headroom study (issue #10): which crowd composition leaves room for subtask curation ----------
 # make headroom: on held-out collection seed HR_COLLECT (never the default's 0), for each number of
-# expert demos x lay demos, All data, Oracle, BED and the ground-truth subtask mask, HR_SEEDS training
-# seeds each; one table per composition (headroom/e<E>_l<L>/results/table.md: the ground-truth mask
-# minus each, paired 95% intervals) and all of them in headroom/headroom.md. GiB is not trained here:
-# the composition is chosen without looking at it.
+# expert demos x lay demos x lay error rate, All data, Oracle, BED and the ground-truth subtask mask,
+# HR_SEEDS training seeds each; one table per composition (headroom/e<E>_l<L>_r<R>/results/table.md:
+# the ground-truth mask minus each, paired 95% intervals) and all of them in headroom/headroom.md.
+# GiB is not trained here: the composition is chosen without looking at it. The error-rate axis was
+# added after a seed-0 pilot (README, "Headroom pilot"): at rate 0.3 the Oracle of 5 expert + 60 lay
+# demos keeps 32 demos and saturates the policy.
 HR_COLLECT ?= 101
 HR_EXPERT  ?= 0 5 10 20
 HR_LAY     ?= 40 60 80
+HR_RATE    ?= 0.3 0.5
 HR_SEEDS   ?= 0 1 2
 HR_MASKS   := all oracle bed oracle_subtask
 HR := headroom
-# $(1) expert demos, $(2) lay demos
+# $(1) expert demos, $(2) lay demos, $(3) lay error rate
 define HR_DATA_RULES
-$(HR)/e$(1)_l$(2)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --seed $(HR_COLLECT) --out $$@ --figures ""
-$(HR)/e$(1)_l$(2)/data/bed.npz: $(HR)/e$(1)_l$(2)/data/demos.hdf5 02_bed.py gib/nets.py
+$(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
+	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --error-rate $(3) --seed $(HR_COLLECT) --out $$@ --figures ""
+$(HR)/e$(1)_l$(2)_r$(3)/data/bed.npz: $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 --figures ""
-$(HR)/e$(1)_l$(2)/data/segments.npz: $(HR)/e$(1)_l$(2)/data/demos.hdf5 03_segment.py
+$(HR)/e$(1)_l$(2)_r$(3)/data/segments.npz: $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $$< --out $$@ --source heuristic --figure ""
-$(HR)/e$(1)_l$(2)/data/mask_%.npz: $(HR)/e$(1)_l$(2)/data/bed.npz $(HR)/e$(1)_l$(2)/data/segments.npz 04_score.py
-	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(HR)/e$(1)_l$(2)/data/demos.hdf5 \
-	    --bed $(HR)/e$(1)_l$(2)/data/bed.npz --segments $(HR)/e$(1)_l$(2)/data/segments.npz --figures "" --out $$@
-$(HR)/e$(1)_l$(2)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(HR)/e$(1)_l$(2)/results/eval_$(m)_s$(s).json))
-	$(PY) 06_eval.py --summarize $(HR)/e$(1)_l$(2)/results --reference oracle_subtask \
-	    --figure $(HR)/e$(1)_l$(2)/success.png
+$(HR)/e$(1)_l$(2)_r$(3)/data/mask_%.npz: $(HR)/e$(1)_l$(2)_r$(3)/data/bed.npz $(HR)/e$(1)_l$(2)_r$(3)/data/segments.npz 04_score.py
+	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 \
+	    --bed $(HR)/e$(1)_l$(2)_r$(3)/data/bed.npz --segments $(HR)/e$(1)_l$(2)_r$(3)/data/segments.npz --figures "" --out $$@
+$(HR)/e$(1)_l$(2)_r$(3)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(HR)/e$(1)_l$(2)_r$(3)/results/eval_$(m)_s$(s).json))
+	$(PY) 06_eval.py --summarize $(HR)/e$(1)_l$(2)_r$(3)/results --reference oracle_subtask \
+	    --figure $(HR)/e$(1)_l$(2)_r$(3)/success.png
 endef
-# $(1) expert, $(2) lay, $(3) mask, $(4) seed
+# $(1) expert, $(2) lay, $(3) rate, $(4) mask, $(5) seed
 define HR_POLICY_RULES
-$(HR)/e$(1)_l$(2)/runs/policy_$(3)_s$(4).pt: $(HR)/e$(1)_l$(2)/data/mask_$(3).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(HR)/e$(1)_l$(2)/data/demos.hdf5 --mask $$< --seed $(4) --threads $(THREADS) $(STEPS_FLAG) --out $$@
-$(HR)/e$(1)_l$(2)/results/eval_$(3)_s$(4).json: $(HR)/e$(1)_l$(2)/runs/policy_$(3)_s$(4).pt $(EVAL_DEPS)
+$(HR)/e$(1)_l$(2)_r$(3)/runs/policy_$(4)_s$(5).pt: $(HR)/e$(1)_l$(2)_r$(3)/data/mask_$(4).npz $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 --mask $$< --seed $(5) --threads $(THREADS) $(STEPS_FLAG) --out $$@
+$(HR)/e$(1)_l$(2)_r$(3)/results/eval_$(4)_s$(5).json: $(HR)/e$(1)_l$(2)_r$(3)/runs/policy_$(4)_s$(5).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
-$(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(eval $(call HR_DATA_RULES,$(e),$(l)))))
-$(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),\
-  $(eval $(call HR_POLICY_RULES,$(e),$(l),$(m),$(s)))))))
-HR_TABLES := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(HR)/e$(e)_l$(l)/results/table.md))
+HR_COMPS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(e)/$(l)/$(r))))
+hr_args = $(subst /, ,$(1))
+$(foreach c,$(HR_COMPS),$(eval $(call HR_DATA_RULES,$(word 1,$(call hr_args,$(c))),$(word 2,$(call hr_args,$(c))),$(word 3,$(call hr_args,$(c))))))
+$(foreach c,$(HR_COMPS),$(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),\
+  $(eval $(call HR_POLICY_RULES,$(word 1,$(call hr_args,$(c))),$(word 2,$(call hr_args,$(c))),$(word 3,$(call hr_args,$(c))),$(m),$(s))))))
+HR_TABLES := $(foreach c,$(HR_COMPS),$(HR)/e$(word 1,$(call hr_args,$(c)))_l$(word 2,$(call hr_args,$(c)))_r$(word 3,$(call hr_args,$(c)))/results/table.md)
 
 headroom: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(HR_TABLES)

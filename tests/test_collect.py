@@ -442,3 +442,24 @@ def test_oracle_keeps_exactly_the_demos_with_no_bad_subtask(stage, crowd_h5, tmp
     kept = np.flatnonzero((beta == 1).all(1))
     assert kept.tolist() == [i for i in range(len(ops)) if (good[i] == 1).all()]
     assert set(free_lay) <= set(kept) and not set(with_bad) & set(kept)
+
+
+def test_make_headroom_builds_each_composition_with_its_error_rate(tmp_path):
+    """make headroom's grid has an error-rate axis: headroom/e<E>_l<L>_r<R> is collected by 01 with
+    exactly those counts and that rate, on the held-out collection seed (a dry run, nothing is built)."""
+    import shutil
+    import subprocess
+
+    from conftest import ROOT
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    out = subprocess.run(["make", "-n", "-C", str(ROOT), "HR_COLLECT=777", "HR_EXPERT=7", "HR_LAY=40", "HR_RATE=0.45",
+                          "headroom/e7_l40_r0.45/data/demos.hdf5"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    line = [x for x in out.stdout.splitlines() if "01_collect.py" in x]
+    assert len(line) == 1, out.stdout
+    args = line[0].split()
+    for flag, val in [("--n-expert", "7"), ("--n-lay", "40"), ("--error-rate", "0.45"), ("--seed", "777"),
+                      ("--config", "crowd"), ("--out", "headroom/e7_l40_r0.45/data/demos.hdf5")]:
+        assert args[args.index(flag) + 1] == val, (flag, line[0])
