@@ -153,34 +153,33 @@ HR_RATE    ?= 0.3 0.5
 HR_SEEDS   ?= 0 1 2
 HR_MASKS   := all oracle bed oracle_subtask
 HR := headroom
-# $(1) expert demos, $(2) lay demos, $(3) lay error rate
+hr_dir = $(HR)/e$(1)_l$(2)_r$(3)
+HR_DIRS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(call hr_dir,$(e),$(l),$(r)))))
+# $(1) expert demos, $(2) lay demos, $(3) lay error rate, $(4) their folder
 define HR_DATA_RULES
-$(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
+$(4)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --error-rate $(3) --seed $(HR_COLLECT) --out $$@ --figures ""
-$(HR)/e$(1)_l$(2)_r$(3)/data/bed.npz: $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 02_bed.py gib/nets.py
+$(4)/data/bed.npz: $(4)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 --figures ""
-$(HR)/e$(1)_l$(2)_r$(3)/data/segments.npz: $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 03_segment.py
+$(4)/data/segments.npz: $(4)/data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $$< --out $$@ --source heuristic --figure ""
-$(HR)/e$(1)_l$(2)_r$(3)/data/mask_%.npz: $(HR)/e$(1)_l$(2)_r$(3)/data/bed.npz $(HR)/e$(1)_l$(2)_r$(3)/data/segments.npz 04_score.py
-	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 \
-	    --bed $(HR)/e$(1)_l$(2)_r$(3)/data/bed.npz --segments $(HR)/e$(1)_l$(2)_r$(3)/data/segments.npz --figures "" --out $$@
-$(HR)/e$(1)_l$(2)_r$(3)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(HR)/e$(1)_l$(2)_r$(3)/results/eval_$(m)_s$(s).json))
-	$(PY) 06_eval.py --summarize $(HR)/e$(1)_l$(2)_r$(3)/results --reference oracle_subtask \
-	    --figure $(HR)/e$(1)_l$(2)_r$(3)/success.png
+$(4)/data/mask_%.npz: $(4)/data/bed.npz $(4)/data/segments.npz 04_score.py
+	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(4)/data/demos.hdf5 \
+	    --bed $(4)/data/bed.npz --segments $(4)/data/segments.npz --figures "" --out $$@
+$(4)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(4)/results/eval_$(m)_s$(s).json))
+	$(PY) 06_eval.py --summarize $(4)/results --reference oracle_subtask --figure $(4)/success.png
 endef
-# $(1) expert, $(2) lay, $(3) rate, $(4) mask, $(5) seed
+# $(1) a composition's folder, $(2) mask, $(3) seed
 define HR_POLICY_RULES
-$(HR)/e$(1)_l$(2)_r$(3)/runs/policy_$(4)_s$(5).pt: $(HR)/e$(1)_l$(2)_r$(3)/data/mask_$(4).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(HR)/e$(1)_l$(2)_r$(3)/data/demos.hdf5 --mask $$< --seed $(5) --threads $(THREADS) $(STEPS_FLAG) --out $$@
-$(HR)/e$(1)_l$(2)_r$(3)/results/eval_$(4)_s$(5).json: $(HR)/e$(1)_l$(2)_r$(3)/runs/policy_$(4)_s$(5).pt $(EVAL_DEPS)
+$(1)/runs/policy_$(2)_s$(3).pt: $(1)/data/mask_$(2).npz $(TRAIN_DEPS)
+	$(PY) 05_train_policy.py --data $(1)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) $(STEPS_FLAG) --out $$@
+$(1)/results/eval_$(2)_s$(3).json: $(1)/runs/policy_$(2)_s$(3).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
-HR_COMPS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(e)/$(l)/$(r))))
-hr_args = $(subst /, ,$(1))
-$(foreach c,$(HR_COMPS),$(eval $(call HR_DATA_RULES,$(word 1,$(call hr_args,$(c))),$(word 2,$(call hr_args,$(c))),$(word 3,$(call hr_args,$(c))))))
-$(foreach c,$(HR_COMPS),$(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),\
-  $(eval $(call HR_POLICY_RULES,$(word 1,$(call hr_args,$(c))),$(word 2,$(call hr_args,$(c))),$(word 3,$(call hr_args,$(c))),$(m),$(s))))))
-HR_TABLES := $(foreach c,$(HR_COMPS),$(HR)/e$(word 1,$(call hr_args,$(c)))_l$(word 2,$(call hr_args,$(c)))_r$(word 3,$(call hr_args,$(c)))/results/table.md)
+$(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),\
+  $(eval $(call HR_DATA_RULES,$(e),$(l),$(r),$(call hr_dir,$(e),$(l),$(r)))))))
+$(foreach d,$(HR_DIRS),$(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(eval $(call HR_POLICY_RULES,$(d),$(m),$(s))))))
+HR_TABLES := $(foreach d,$(HR_DIRS),$(d)/results/table.md)
 
 headroom: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(HR_TABLES)

@@ -444,7 +444,7 @@ def test_oracle_keeps_exactly_the_demos_with_no_bad_subtask(stage, crowd_h5, tmp
     assert set(free_lay) <= set(kept) and not set(with_bad) & set(kept)
 
 
-def test_make_headroom_builds_each_composition_with_its_error_rate(tmp_path):
+def test_make_headroom_builds_each_composition_with_its_error_rate():
     """make headroom's grid has an error-rate axis: headroom/e<E>_l<L>_r<R> is collected by 01 with
     exactly those counts and that rate, on the held-out collection seed (a dry run, nothing is built)."""
     import shutil
