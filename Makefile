@@ -144,7 +144,7 @@ harm: $(VENV)/.installed
 # HR_SEEDS training seeds each; one table per composition (headroom/e<E>_l<L>_r<R>/results/table.md:
 # the ground-truth mask minus each, paired 95% intervals) and all of them in headroom/headroom.md.
 # GiB is not trained here: the composition is chosen without looking at it. The error-rate axis was
-# added after a seed-0 pilot (README, "Headroom pilot"): at rate 0.3 the Oracle of 5 expert + 60 lay
+# added after a seed-0 pilot (README, "Headroom study"): at rate 0.3 the Oracle of 5 expert + 60 lay
 # demos keeps 32 demos and saturates the policy.
 HR_COLLECT ?= 101
 HR_EXPERT  ?= 0 5 10 20
