@@ -19,7 +19,9 @@ SpaceMouse. Here both are simulated:
       dropped         place  opens the gripper during transport; re-picks from the table (or gives up)
       placed_outside  place  releases the broccoli on the table beside the cabinet; re-picks (or gives up)
       partial_close   close  pushes the drawer only part of the way; pushes again (or gives up)
-    Some lay demos are incomplete: they stop after subtask 1 or 2.
+    Some lay demos are incomplete: they stop after subtask 1 or 2. --give-up sets the chance of
+    giving up after the last three (default: 0.25 after a drop or a place outside, 0.3 after a
+    partial close); a lay user who gives up ends the demo there, with the error unrecovered.
 Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
 (an injected error, with or without recovery, or an unplanned failure),
 -1 never attempted.
@@ -155,11 +157,14 @@ class Demonstrator:
     It steers the controller's target pose (as a human steers a SpaceMouse
     cursor) and decides from the simulator state when a waypoint is reached.
     errors: {subtask index: error kind}; stop_after: number of subtasks attempted.
+    give_up: chance of giving up after an error that leaves the broccoli on the table or the drawer
+    open (None: 0.25 and 0.3, the generator's original chances).
     After running, `events` lists (step, what happened), stored per demo and used by the figures.
     """
 
-    def __init__(self, env: DrawerEnv, rng, style: Style, errors=None, stop_after=3):
+    def __init__(self, env: DrawerEnv, rng, style: Style, errors=None, stop_after=3, give_up=None):
         self.env, self.rng, self.s = env, rng, style
+        self.give_up = give_up
         self.errors = dict(errors or {})
         self.stop_after = stop_after
         self.grip = -1.0
@@ -368,7 +373,8 @@ class Demonstrator:
     def recover_from_table(self):
         """After the broccoli ended on the table: re-pick and place it (or give up)."""
         _, _, tilt = self.env.object_pose()
-        if tilt > 0.35 or self.rng.random() < 0.25:
+        p = 0.25 if self.give_up is None else self.give_up  # (the same draw either way: paired data sets)
+        if tilt > 0.35 or self.rng.random() < p:
             self.gave_up = True
             self.events.append((self.t, "gives up"))
             return
@@ -402,7 +408,7 @@ class Demonstrator:
             pos, _ = env.eef_pose()
             yield from self.move(pos + [-0.03, 0.0, 0.06], 0.0, tol=0.012)
             yield from self.hold(int(rng.integers(4, 10)))
-            if rng.random() < 0.3:
+            if rng.random() < (0.3 if self.give_up is None else self.give_up):
                 self.gave_up = True
                 self.events.append((self.t, "gives up"))
                 return
@@ -577,7 +583,7 @@ def write_hdf5(path, demos, env_args, users=()):
 CONFIGS = {
     # the paper's D12 counts: 40 expert + 30 lay demos from one pool of lay users, every lay demo
     # with >= 1 bad subtask (the Mug-like case: the expert demos alone are plenty)
-    "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=None),
+    "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=None, give_up=None),
     # the paper's study: one expert and five lay users with their own habits and error propensity;
     # good data is scarce and errors arise among ordinary demos. Deviation: these counts are
     # provisional (README, "Data sets"): the headroom study that is to choose them needs a converged
@@ -585,7 +591,7 @@ CONFIGS = {
     # (5 expert demos: in the pilot of issue #10, 5 expert + 30 lay demos left the ground-truth
     # subtask mask far above the Oracle. A mean error rate of 0.3 per subtask leaves about a third
     # of the lay demos error-free and, of the rest, more with one bad subtask than with two.)
-    "crowd": dict(n_expert=5, n_lay=60, lay_users=5, error_rate=0.3),
+    "crowd": dict(n_expert=5, n_lay=60, lay_users=5, error_rate=0.3, give_up=None),
 }
 
 
@@ -608,6 +614,11 @@ def build_parser():
                         "(the expert-rich generator); None: --config's")
     p.add_argument("--error-rate", type=float, default=None,
                    help="with --lay-users > 0: the users' mean chance of an error per subtask; None: --config's")
+    p.add_argument("--give-up", type=float, default=None,
+                   help="chance that a lay user gives up (the demo ends) after dropping the broccoli, placing it "
+                        "outside or closing the drawer part way, instead of recovering; None: --config's, or the "
+                        "original 0.25 (broccoli on the table) and 0.3 (drawer left open). The same random draw "
+                        "decides at every value, so two values on one --seed differ only after these errors")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
     p.add_argument("--obs", default="lowdim", choices=["lowdim", "image"],
                    help="low-dim observations only, or also two camera streams (--image-size)")
@@ -622,7 +633,7 @@ def resolve_config(args):
     """Fill the flags left at None from --config."""
     cfg = CONFIGS[args.config]
     given_rate = getattr(args, "error_rate", None) is not None
-    for k in ("n_expert", "n_lay", "lay_users", "error_rate"):
+    for k in ("n_expert", "n_lay", "lay_users", "error_rate", "give_up"):
         if getattr(args, k, None) is None:
             setattr(args, k, cfg[k])
     if args.lay_users and args.error_rate is None:  # users on top of the expert-rich config: the crowd's rate
@@ -644,6 +655,8 @@ def main(args):
         raise UserError(f"--n-lay {args.n_lay} is fewer than --lay-users {args.lay_users}: every user needs a demo")
     if args.lay_users:
         check_range("error_rate", args.error_rate, 0.0, 0.95, what="a chance per subtask")
+    if args.give_up is not None:
+        check_range("give_up", args.give_up, 0.0, 1.0, what="a chance")
     check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
     check_range("seed", args.seed, 0, 2**32 - 1)
     figs = args.figures
@@ -684,7 +697,7 @@ def main(args):
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
         style = user_style(user, rng) if user else lay_style(rng)
-        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after)
+        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after, give_up=args.give_up)
         rec = record(env, demo, seed)
         good, errs = label(rec, demo)
         rec.update(operator=user.name if user else "lay", good=good, errors=errs, seed=seed, events=demo.events)

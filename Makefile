@@ -151,14 +151,18 @@ HR_EXPERT  ?= 0 5 10 20
 HR_LAY     ?= 40 60 80
 HR_RATE    ?= 0.3 0.5
 HR_SEEDS   ?= 0 1 2
+# HR_GIVEUP: 01's --give-up for every cell (empty: the generator's own chances); a value adds _g<G>
+# to the folders, e.g. headroom/e0_l60_r0.5_g1.0.
+HR_GIVEUP  ?=
 HR_MASKS   := all oracle bed oracle_subtask
 HR := headroom
-hr_dir = $(HR)/e$(1)_l$(2)_r$(3)
+hr_dir = $(HR)/e$(1)_l$(2)_r$(3)$(if $(HR_GIVEUP),_g$(HR_GIVEUP))
 HR_DIRS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(call hr_dir,$(e),$(l),$(r)))))
 # $(1) expert demos, $(2) lay demos, $(3) lay error rate, $(4) their folder
 define HR_DATA_RULES
 $(4)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --error-rate $(3) --seed $(HR_COLLECT) --out $$@ --figures ""
+	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --error-rate $(3) \
+	    $(if $(HR_GIVEUP),--give-up $(HR_GIVEUP)) --seed $(HR_COLLECT) --out $$@ --figures ""
 $(4)/data/bed.npz: $(4)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 --figures ""
 $(4)/data/segments.npz: $(4)/data/demos.hdf5 03_segment.py

@@ -142,6 +142,25 @@ def test_partial_close_stops_half_way(c, env):
     assert rec["obs"]["robot0_eef_pos"][t_stop + 8, 0] < rec["obs"]["robot0_eef_pos"][t_stop, 0] - 0.01
 
 
+@pytest.mark.parametrize("errors", [{1: "dropped"}, {2: "partial_close"}])
+def test_give_up_decides_only_what_follows_the_error(c, env, errors):
+    """give_up = 1 ends the demo at the error; give_up = 0 recovers and finishes. Both consume the
+    same random draws, so the two demos are identical up to that point (paired data sets)."""
+    runs = {}
+    for p in (0.0, 1.0):
+        rng = np.random.default_rng(5)
+        demo = c.Demonstrator(env, rng, c.lay_style(rng), errors=errors, give_up=p)
+        rec = c.record(env, demo, 5)
+        runs[p] = rec, demo, c.label(rec, demo)[0]
+    (rec0, demo0, good0), (rec1, demo1, good1) = runs[0.0], runs[1.0]
+    j = next(iter(errors))
+    assert "gives up" in [e for _, e in demo1.events] and not rec1["success"]
+    assert good1[j] == 0 and (good1[j + 1:] == -1).all()
+    assert "gives up" not in [e for _, e in demo0.events] and rec0["success"] and good0[j] == 0
+    assert rec0["T"] > rec1["T"]
+    np.testing.assert_array_equal(rec0["actions"][:rec1["T"]], rec1["actions"])
+
+
 def test_incomplete_demo_labels_never_attempted(c, env):
     rec, demo, good, errs = run_demo(c, env, 6, errors={0: "missed_grasp"}, stop_after=1)
     assert list(good) == [0, -1, -1]
@@ -271,6 +290,7 @@ def test_image_observations(c, tmp_path):
     (["--config", "crowd", "--n-lay", "3"], "--n-lay 3 is fewer than --lay-users 5"),
     (["--lay-users", "-1"], "--lay-users -1"),
     (["--config", "crowd", "--error-rate", "1.5"], "--error-rate 1.5"),
+    (["--config", "crowd", "--give-up", "-0.1"], "--give-up -0.1"),
 ])
 def test_bad_arguments(c, tmp_path, argv, msg):
     out = tmp_path / "demos.hdf5"
