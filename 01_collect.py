@@ -29,11 +29,13 @@ Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
 Two named data sets (--config):
   expert-rich  (the default) 40 expert + 30 lay demos from one pool of lay users ("lay"); every
                lay demo has one or two bad subtasks. The expert demos alone are plenty.
-  crowd        the paper's study: one expert and five lay users, operators lay_1 ... lay_5. Each
-               user has persistent habits (speed, noise, heights, waits, place point, push height,
-               drawn once; each demo varies a little around them) and an error propensity; errors
-               are drawn per subtask from it, so some lay demos are error-free, most of the rest
-               have one bad subtask, a few two. Good data is scarce.
+  crowd        the paper's study: five lay users (operators lay_1 ... lay_5), 60 demos, and
+               --n-expert expert demos (0 by default). Each user has persistent habits (speed,
+               noise, heights, waits, place point, push height, drawn once; each demo varies a
+               little around them) and an error propensity (mean 0.5 per subtask); errors are
+               drawn per subtask from it, so some lay demos are error-free, most of the rest have
+               one or two bad subtasks. A user gives up after a drop, a place outside or a partial
+               close (--give-up 1). Good data is scarce, and errors hurt the policy.
 
 Reads:  nothing (the MuJoCo scene is built by gib/robot.py, gib/env.py)
 Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"),
@@ -115,7 +117,7 @@ def lay_style(rng) -> Style:
     return s
 
 
-# ---- the crowd (--config crowd): one expert and five lay users, as in the paper's study -------
+# ---- the crowd (--config crowd): five lay users (and --n-expert experts), as in the paper's study
 # Deviation: the paper does not describe its users' habits or how often each erred; these ranges
 # are ours. A user's habits are drawn once (lay_style), each demo varies a little around them,
 # and errors are drawn per subtask from the user's own propensity.
@@ -584,15 +586,25 @@ CONFIGS = {
     # the paper's D12 counts: 40 expert + 30 lay demos from one pool of lay users, every lay demo
     # with >= 1 bad subtask (the Mug-like case: the expert demos alone are plenty)
     "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=None, give_up=None),
-    # the paper's study: one expert and five lay users with their own habits and error propensity;
-    # good data is scarce and errors arise among ordinary demos. Deviation: these counts are
-    # provisional (README, "Data sets"): the headroom study that is to choose them needs a converged
-    # policy, and has not run yet.
-    # (5 expert demos: in the pilot of issue #10, 5 expert + 30 lay demos left the ground-truth
-    # subtask mask far above the Oracle. A mean error rate of 0.3 per subtask leaves about a third
-    # of the lay demos error-free and, of the rest, more with one bad subtask than with two.)
-    "crowd": dict(n_expert=5, n_lay=60, lay_users=5, error_rate=0.3, give_up=None),
+    # the paper's study: five lay users with their own habits and error propensity; good data is
+    # scarce and errors arise among ordinary demos. Chosen by the headroom study (README, "Headroom
+    # study"; held-out collection 101, GiB not trained): of the compositions measured, the only one
+    # where the ground-truth subtask mask beats max(Oracle, BED) by >= 0.15 with All data below the
+    # Oracle. Deviation: no expert demos, and a lay user who drops the broccoli, places it outside
+    # or closes the drawer part way gives up (--give-up 1): with recoveries (the generator's
+    # original chances) errors barely hurt the policy and no composition had room.
+    "crowd": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0),
 }
+
+
+def give_up_arg(text):
+    """--give-up: a chance, or 'original' (the generator's first chances, stored as -1)."""
+    if text == "original":
+        return -1.0
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a chance in [0, 1] nor 'original'") from None
 
 
 def build_parser():
@@ -614,11 +626,12 @@ def build_parser():
                         "(the expert-rich generator); None: --config's")
     p.add_argument("--error-rate", type=float, default=None,
                    help="with --lay-users > 0: the users' mean chance of an error per subtask; None: --config's")
-    p.add_argument("--give-up", type=float, default=None,
-                   help="chance that a lay user gives up (the demo ends) after dropping the broccoli, placing it "
-                        "outside or closing the drawer part way, instead of recovering; None: --config's, or the "
-                        "original 0.25 (broccoli on the table) and 0.3 (drawer left open). The same random draw "
-                        "decides at every value, so two values on one --seed differ only after these errors")
+    p.add_argument("--give-up", type=give_up_arg, default=None, metavar="{P,original}",
+                   help="chance P that a lay user gives up (the demo ends) after dropping the broccoli, placing it "
+                        "outside or closing the drawer part way, instead of recovering; 'original': the "
+                        "generator's first chances, 0.25 (broccoli on the table) and 0.3 (drawer left open); "
+                        "None: --config's (crowd 1, expert-rich original). The same random draw decides at every "
+                        "value, so two values on one --seed differ only after these errors")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
     p.add_argument("--obs", default="lowdim", choices=["lowdim", "image"],
                    help="low-dim observations only, or also two camera streams (--image-size)")
@@ -655,8 +668,9 @@ def main(args):
         raise UserError(f"--n-lay {args.n_lay} is fewer than --lay-users {args.lay_users}: every user needs a demo")
     if args.lay_users:
         check_range("error_rate", args.error_rate, 0.0, 0.95, what="a chance per subtask")
-    if args.give_up is not None:
-        check_range("give_up", args.give_up, 0.0, 1.0, what="a chance")
+    if args.give_up is not None and args.give_up != -1.0:
+        check_range("give_up", args.give_up, 0.0, 1.0, what="a chance, or 'original'")
+    give_up = None if args.give_up in (None, -1.0) else args.give_up  # None: the original chances
     check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
     check_range("seed", args.seed, 0, 2**32 - 1)
     figs = args.figures
@@ -697,7 +711,7 @@ def main(args):
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
         style = user_style(user, rng) if user else lay_style(rng)
-        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after, give_up=args.give_up)
+        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after, give_up=give_up)
         rec = record(env, demo, seed)
         good, errs = label(rec, demo)
         rec.update(operator=user.name if user else "lay", good=good, errors=errs, seed=seed, events=demo.events)

@@ -43,7 +43,7 @@ EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 
 # ---- the data set ----------------------------------------------------------
 # CONFIG names 01's data set (01_collect.py --help): expert-rich (the default: 40 expert + 30 lay
-# demos, into data/ runs/ results/ figures/) or crowd (one expert and five lay users, into
+# demos, into data/ runs/ results/ figures/) or crowd (five lay users, 60 demos, into
 # crowd/data/ crowd/runs/ crowd/results/ crowd/figures/, so the two never overwrite each other).
 CONFIG ?= expert-rich
 P := $(if $(filter expert-rich,$(CONFIG)),,$(CONFIG)/)
@@ -151,18 +151,19 @@ HR_EXPERT  ?= 0 5 10 20
 HR_LAY     ?= 40 60 80
 HR_RATE    ?= 0.3 0.5
 HR_SEEDS   ?= 0 1 2
-# HR_GIVEUP: 01's --give-up for every cell (empty: the generator's own chances); a value adds _g<G>
-# to the folders, e.g. headroom/e0_l60_r0.5_g1.0.
-HR_GIVEUP  ?=
+# HR_GIVEUP: 01's --give-up for every cell. 'original' (the generator's first chances, the study's
+# first two compositions) names folders e<E>_l<L>_r<R>; a chance adds _g<G>, e.g.
+# headroom/e0_l60_r0.5_g1.0 (HR_GIVEUP=1.0: today's --config crowd).
+HR_GIVEUP  ?= original
 HR_MASKS   := all oracle bed oracle_subtask
 HR := headroom
-hr_dir = $(HR)/e$(1)_l$(2)_r$(3)$(if $(HR_GIVEUP),_g$(HR_GIVEUP))
+hr_dir = $(HR)/e$(1)_l$(2)_r$(3)$(if $(filter-out original,$(HR_GIVEUP)),_g$(HR_GIVEUP))
 HR_DIRS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(call hr_dir,$(e),$(l),$(r)))))
 # $(1) expert demos, $(2) lay demos, $(3) lay error rate, $(4) their folder
 define HR_DATA_RULES
 $(4)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --error-rate $(3) \
-	    $(if $(HR_GIVEUP),--give-up $(HR_GIVEUP)) --seed $(HR_COLLECT) --out $$@ --figures ""
+	    --give-up $(HR_GIVEUP) --seed $(HR_COLLECT) --out $$@ --figures ""
 $(4)/data/bed.npz: $(4)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 --figures ""
 $(4)/data/segments.npz: $(4)/data/demos.hdf5 03_segment.py

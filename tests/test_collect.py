@@ -161,6 +161,38 @@ def test_give_up_decides_only_what_follows_the_error(c, env, errors):
     np.testing.assert_array_equal(rec0["actions"][:rec1["T"]], rec1["actions"])
 
 
+@pytest.mark.parametrize("kind", ["dropped", "placed_outside", "partial_close"])
+def test_give_up_chances_are_paired(c, env, kind):
+    """One draw decides at every chance: a demo that gives up at P = 0.3 gives up at 0.7 too, and
+    one that recovers at both is the same demo, step for step."""
+    j = 2 if kind == "partial_close" else 1
+    seen = set()
+    for seed in range(8):
+        runs = []
+        for p in (0.3, 0.7):
+            rng = np.random.default_rng(100 + seed)
+            demo = c.Demonstrator(env, rng, c.lay_style(rng), errors={j: kind}, give_up=p)
+            rec = c.record(env, demo, 100 + seed)
+            runs.append((rec, "gives up" in [e for _, e in demo.events]))
+        (lo, lo_quit), (hi, hi_quit) = runs
+        seen.add((lo_quit, hi_quit))
+        assert hi_quit or not lo_quit  # giving up at 0.3 implies giving up at 0.7
+        n = min(lo["T"], hi["T"])
+        np.testing.assert_array_equal(lo["actions"][:n], hi["actions"][:n])
+        if lo_quit == hi_quit:
+            assert lo["T"] == hi["T"]
+    assert (False, True) in seen or len(seen) > 1  # the chance mattered for some seed
+
+
+def test_configs_give_up(c):
+    args = c.resolve_config(c.build_parser().parse_args(["--config", "crowd"]))
+    assert (args.n_expert, args.n_lay, args.lay_users, args.error_rate, args.give_up) == (0, 60, 5, 0.5, 1.0)
+    args = c.resolve_config(c.build_parser().parse_args(["--config", "crowd", "--give-up", "original"]))
+    assert args.give_up == -1.0  # main() maps it to the generator's original chances
+    args = c.resolve_config(c.build_parser().parse_args([]))
+    assert args.config == "expert-rich" and args.give_up is None
+
+
 def test_incomplete_demo_labels_never_attempted(c, env):
     rec, demo, good, errs = run_demo(c, env, 6, errors={0: "missed_grasp"}, stop_after=1)
     assert list(good) == [0, -1, -1]
