@@ -20,8 +20,9 @@ SpaceMouse. Here both are simulated:
       placed_outside  place  releases the broccoli on the table beside the cabinet; re-picks (or gives up)
       partial_close   close  pushes the drawer only part of the way; pushes again (or gives up)
     Some lay demos are incomplete: they stop after subtask 1 or 2. --give-up sets the chance of
-    giving up after the last three (default: 0.25 after a drop or a place outside, 0.3 after a
-    partial close); a lay user who gives up ends the demo there, with the error unrecovered.
+    giving up after the last three (the generator's original chances: 0.25 after a drop or a place
+    outside, 0.3 after a partial close; the crowd uses 1); a lay user who gives up ends the demo
+    there, with the error unrecovered.
 Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
 (an injected error, with or without recovery, or an unplanned failure),
 -1 never attempted.
@@ -71,6 +72,9 @@ ERROR_KINDS = {  # which errors a lay user can make in each subtask (cycled, so 
 }
 ERROR_NAMES = sorted({k for v in ERROR_KINDS.values() for k in v})
 MAX_STEPS = 900  # a demonstrator that has not finished by then gives up
+# the generator's original chances of giving up after an error (--give-up original)
+GIVE_UP_TABLE = 0.25   # after the broccoli ended on the table (dropped, placed_outside)
+GIVE_UP_DRAWER = 0.3   # after a partial close
 
 
 def wrap(a):
@@ -160,7 +164,7 @@ class Demonstrator:
     cursor) and decides from the simulator state when a waypoint is reached.
     errors: {subtask index: error kind}; stop_after: number of subtasks attempted.
     give_up: chance of giving up after an error that leaves the broccoli on the table or the drawer
-    open (None: 0.25 and 0.3, the generator's original chances).
+    open (None: GIVE_UP_TABLE and GIVE_UP_DRAWER, the generator's original chances).
     After running, `events` lists (step, what happened), stored per demo and used by the figures.
     """
 
@@ -375,7 +379,7 @@ class Demonstrator:
     def recover_from_table(self):
         """After the broccoli ended on the table: re-pick and place it (or give up)."""
         _, _, tilt = self.env.object_pose()
-        p = 0.25 if self.give_up is None else self.give_up  # (the same draw either way: paired data sets)
+        p = GIVE_UP_TABLE if self.give_up is None else self.give_up  # (the same draw at every p: paired data sets)
         if tilt > 0.35 or self.rng.random() < p:
             self.gave_up = True
             self.events.append((self.t, "gives up"))
@@ -410,7 +414,7 @@ class Demonstrator:
             pos, _ = env.eef_pose()
             yield from self.move(pos + [-0.03, 0.0, 0.06], 0.0, tol=0.012)
             yield from self.hold(int(rng.integers(4, 10)))
-            if rng.random() < (0.3 if self.give_up is None else self.give_up):
+            if rng.random() < (GIVE_UP_DRAWER if self.give_up is None else self.give_up):
                 self.gave_up = True
                 self.events.append((self.t, "gives up"))
                 return
@@ -598,9 +602,9 @@ CONFIGS = {
 
 
 def give_up_arg(text):
-    """--give-up: a chance, or 'original' (the generator's first chances, stored as -1)."""
+    """--give-up: a chance (checked in main), or 'original' (the generator's first chances)."""
     if text == "original":
-        return -1.0
+        return text
     try:
         return float(text)
     except ValueError:
@@ -668,9 +672,9 @@ def main(args):
         raise UserError(f"--n-lay {args.n_lay} is fewer than --lay-users {args.lay_users}: every user needs a demo")
     if args.lay_users:
         check_range("error_rate", args.error_rate, 0.0, 0.95, what="a chance per subtask")
-    if args.give_up is not None and args.give_up != -1.0:
+    if args.give_up not in (None, "original"):
         check_range("give_up", args.give_up, 0.0, 1.0, what="a chance, or 'original'")
-    give_up = None if args.give_up in (None, -1.0) else args.give_up  # None: the original chances
+    give_up = None if args.give_up == "original" else args.give_up  # None: the original chances
     check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
     check_range("seed", args.seed, 0, 2**32 - 1)
     figs = args.figures

@@ -188,7 +188,7 @@ def test_configs_give_up(c):
     args = c.resolve_config(c.build_parser().parse_args(["--config", "crowd"]))
     assert (args.n_expert, args.n_lay, args.lay_users, args.error_rate, args.give_up) == (0, 60, 5, 0.5, 1.0)
     args = c.resolve_config(c.build_parser().parse_args(["--config", "crowd", "--give-up", "original"]))
-    assert args.give_up == -1.0  # main() maps it to the generator's original chances
+    assert args.give_up == "original"  # main() maps it to the generator's original chances
     args = c.resolve_config(c.build_parser().parse_args([]))
     assert args.config == "expert-rich" and args.give_up is None
 
@@ -323,6 +323,7 @@ def test_image_observations(c, tmp_path):
     (["--lay-users", "-1"], "--lay-users -1"),
     (["--config", "crowd", "--error-rate", "1.5"], "--error-rate 1.5"),
     (["--config", "crowd", "--give-up", "-0.1"], "--give-up -0.1"),
+    (["--config", "crowd", "--give-up", "-1"], "--give-up -1"),
 ])
 def test_bad_arguments(c, tmp_path, argv, msg):
     out = tmp_path / "demos.hdf5"
