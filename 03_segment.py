@@ -14,7 +14,9 @@ exceeding a height threshold". Both are here:
             rises --lift metres above the height where it closed;
       pick  ends when the first grasp-and-lift reaches that height;
       place ends at the release of the last grasp-and-lift;
-      close is the rest of the demo.
+      close is the rest of the demo, if the fingers close again after that release
+            (the push); a demo that ends with the fingers open after the release gave
+            up before close: its tail stays in place and close is absent.
   --source env                  the simulator's subtask signals stored in the HDF5
       (datagen_info/subtask_term_signals, as MimicGen gives them): subtask j ends
       one step after its signal first turns 1 (searching from the end of j-1), the
@@ -58,7 +60,8 @@ def gripper_width(gripper_qpos: np.ndarray) -> np.ndarray:
     return np.abs(q).sum(axis=1) if q.ndim == 2 else np.abs(q)
 
 
-def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_rule="last_lift") -> np.ndarray:
+def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_rule="last_lift",
+                     close_rule="reclose") -> np.ndarray:
     """bounds (k, 2) from the end-effector height and the gripper opening only.
 
     held[t]   the gripper is closed (width < open_width) but not shut on nothing
@@ -72,7 +75,12 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
               that never lift (pressing on the drawer with closed fingers) are ignored.
               place_rule="first_release" is the naive script instead: place ends at
               the release of the FIRST grasp-and-lift (a drop then ends it early).
-    close     is the rest.
+    close     is the rest, when the fingers close again (width < open_width) after that release:
+              the push of the drawer. If they stay open to the end, the demo gave up after
+              the release (a drop or a place outside left as it is): close was never
+              attempted, so it is absent and place runs to T, as the env signals have it.
+              close_rule="rest" is the first script instead: close is always the rest, so
+              such a demo gets a close "stub" of the few steps after its release.
     Written for the k = 3 drawer task; other tasks need their own cues.
     """
     if k != 3:
@@ -100,7 +108,11 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
     release = lifts[-1][1] if place_rule == "last_lift" else lifts[0][1]
     place_end = min(release + 1, T)
     bounds[1] = (pick_end, place_end)
-    if place_end >= T:
+    # Deviation: the paper's cues are "gripper opening" and height; which of them starts 'close'
+    # is not given. Here the fingers closing again after the release does (the push), found
+    # against the env signals on four collections (README, "Stage 03").
+    if place_end >= T or (close_rule == "reclose" and not np.any(np.asarray(width)[place_end:] < open_width)):
+        bounds[1] = (pick_end, T)
         return bounds
     bounds[2] = (place_end, T)
     return bounds
@@ -206,6 +218,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--place-rule", default="last_lift", choices=["last_lift", "first_release"],
                    help="heuristic: 'place' ends at the release of the last grasp-and-lift, or (naive, "
                         "breaks on retries) of the first")
+    p.add_argument("--close-rule", default="reclose", choices=["reclose", "rest"],
+                   help="heuristic: 'close' is present only if the fingers close again after the place "
+                        "release (else the demo gave up and its tail stays in 'place'), or (the first script) "
+                        "is always the rest of the demo")
     p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip)")
     return p
 
@@ -230,8 +246,8 @@ def main(args):
     alt_rule = "first_release" if args.place_rule == "last_lift" else "last_lift"
 
     def heuristic(rule):
-        return np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k, rule)
-                         for d, w in zip(demos, widths)])
+        return np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k, rule,
+                                          args.close_rule) for d, w in zip(demos, widths)])
     hb = heuristic(args.place_rule) if k == 3 else None
     eb = np.stack([signal_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
     bounds = hb if args.source == "heuristic" else eb

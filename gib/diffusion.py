@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -374,7 +375,9 @@ def make_checkpoint(policy: DiffusionPolicy, ema: EMA, **meta) -> dict:
 
 def load_policy(path, device="cpu"):
     """Rebuild the EMA policy from a checkpoint. Returns (policy in eval mode, meta dict)."""
-    ck = torch.load(path, map_location="cpu", weights_only=True)
+    with warnings.catch_warnings():   # a junk file draws a pickle-protocol warning before its error
+        warnings.simplefilter("ignore", UserWarning)
+        ck = torch.load(path, map_location="cpu", weights_only=True)
     cfg = PolicyConfig.from_dict(ck["config"])
     pol = DiffusionPolicy(cfg, Normalizer.from_state_dict(ck["obs_norm"]), Normalizer.from_state_dict(ck["act_norm"]))
     pol.net.load_state_dict(ck["ema_state_dict"])

@@ -69,6 +69,9 @@ def make_demo(rng, bad=(), lengths=(30, 25, 20), incomplete_after=None):
     if len(pts) == 3:
         drawer[bounds[2]:, 0] = np.linspace(0.2, 0.0, T - bounds[2])
     gq = np.where(holding, 0.02, 0.04)[:, None].repeat(2, 1)
+    if len(pts) == 3:            # the push: fingers shut on nothing, as the scripted users do
+        gq[bounds[2] + 1:] = 0.0005
+        act[bounds[2] + 1:, 6] = 1.0
     obs = dict(
         robot0_eef_pos=pos.astype(np.float32),
         robot0_eef_quat=np.tile([1.0, 0, 0, 0], (T, 1)).astype(np.float32),

@@ -47,18 +47,31 @@ def _traj(z, w):
 def test_heuristic_grasp_lift_release(seg):
     #            0     1     2     3     4     5     6     7     8     9
     z = [0.10, 0.05, 0.02, 0.02, 0.03, 0.06, 0.08, 0.08, 0.08, 0.08]
-    w = [0.08, 0.08, 0.08, 0.04, 0.04, 0.04, 0.04, 0.08, 0.08, 0.08]
+    w = [0.08, 0.08, 0.08, 0.04, 0.04, 0.04, 0.04, 0.08, 0.08, 0.00]
     pos, width = _traj(z, w)
     b = seg.heuristic_bounds(pos, width, open_width=0.064, empty_width=0.005, lift=0.03)
-    # closes at t=3 (z=0.02); z >= 0.05 first at t=5 -> pick = [0, 6); release at t=7 -> place = [6, 8)
+    # closes at t=3 (z=0.02); z >= 0.05 first at t=5 -> pick = [0, 6); release at t=7 -> place = [6, 8);
+    # the fingers shut again at t=9 (the push) -> close = [8, 10)
     assert b.tolist() == [[0, 6], [6, 8], [8, 10]]
+
+
+def test_heuristic_gave_up_after_release_has_no_close_unless_rule_rest(seg):
+    # the same grasp, lift and release, then the demo ends with the fingers open (a drop or a
+    # place outside left as it is): close was never attempted, place takes the tail
+    z = [0.10, 0.05, 0.02, 0.02, 0.03, 0.06, 0.08, 0.08, 0.08, 0.08]
+    w = [0.08, 0.08, 0.08, 0.04, 0.04, 0.04, 0.04, 0.08, 0.08, 0.08]
+    pos, width = _traj(z, w)
+    assert seg.heuristic_bounds(pos, width, 0.064, 0.005, 0.03).tolist() == [[0, 6], [6, 10], [10, 10]]
+    # the first script called the two steps after the release "close" (a stub)
+    assert seg.heuristic_bounds(pos, width, 0.064, 0.005, 0.03, close_rule="rest").tolist() == \
+        [[0, 6], [6, 8], [8, 10]]
 
 
 def test_heuristic_missed_grasp_is_not_a_pick_and_regrasp_stays_in_place(seg):
     # missed grasp: fingers shut empty (width 0.001) and lift; then a real grasp, lift,
     # a drop in transport (release), a re-pick and the final release
     z = [0.10, 0.02, 0.02, 0.08, 0.02, 0.02, 0.06, 0.06, 0.02, 0.02, 0.06, 0.06, 0.06, 0.06]
-    w = [0.08, 0.08, 0.001, 0.001, 0.08, 0.04, 0.04, 0.08, 0.08, 0.04, 0.04, 0.04, 0.08, 0.08]
+    w = [0.08, 0.08, 0.001, 0.001, 0.08, 0.04, 0.04, 0.08, 0.08, 0.04, 0.04, 0.04, 0.08, 0.001]
     pos, width = _traj(z, w)
     b = seg.heuristic_bounds(pos, width, open_width=0.064, empty_width=0.005, lift=0.03)
     assert b[0].tolist() == [0, 7]            # the shut-empty lift at t=3 does not count; real lift at t=6
