@@ -147,3 +147,29 @@ def test_errors_are_one_line_user_errors(seg, tmp_path, synth_h5):
     # the heuristic still works without signals (nothing to compare with)
     run(seg, "--data", str(synth_h5), "--out", str(tmp_path / "s.npz"), "--figure", "")
     assert np.load(tmp_path / "s.npz")["bounds"].shape == (11, 3, 2)
+
+
+@pytest.mark.parametrize("kind", ["dropped", "placed_outside"])
+def test_heuristic_close_presence_matches_env_on_recorded_demos(seg, stage, kind):
+    """A simulated lay user who gives up after the error leaves no close (as in the env signals);
+    the same user recovering pushes the drawer with closed fingers, and close is present."""
+    from gib.env import DrawerEnv
+
+    c = stage("01_collect")
+    env = DrawerEnv(seed=0)
+    try:
+        for p, has_close in ((1.0, False), (0.0, True)):
+            rng = np.random.default_rng(7)
+            demo = c.Demonstrator(env, rng, c.lay_style(rng), errors={1: kind}, give_up=p)
+            rec = c.record(env, demo, 7)
+            w = seg.gripper_width(rec["obs"]["robot0_gripper_qpos"])
+            T = len(w)
+            hb = seg.heuristic_bounds(rec["obs"]["robot0_eef_pos"], w, 0.064, 0.008, 0.03)
+            eb = signal_bounds(rec["signals"], ["pick", "place", "close"], T)
+            assert (hb[2, 1] > hb[2, 0]) == (eb[2, 1] > eb[2, 0]) == has_close, (p, hb.tolist(), eb.tolist())
+            assert abs(int(hb[1, 1]) - int(eb[1, 1])) <= 3                     # end of place within 3 steps
+            if not has_close:                                                  # the first script's stub
+                rest = seg.heuristic_bounds(rec["obs"]["robot0_eef_pos"], w, 0.064, 0.008, 0.03, close_rule="rest")
+                assert rest[2, 1] > rest[2, 0]
+    finally:
+        env.close()
