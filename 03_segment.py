@@ -110,7 +110,7 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
     bounds[1] = (pick_end, place_end)
     # Deviation: the paper's cues are "gripper opening" and height; which of them starts 'close'
     # is not given. Here the fingers closing again after the release does (the push), found
-    # against the env signals on four collections (README, "Stage 03").
+    # against the env signals and labels on five collections (README, "Segmentation stubs").
     if place_end >= T or (close_rule == "reclose" and not np.any(np.asarray(width)[place_end:] < open_width)):
         bounds[1] = (pick_end, T)
         return bounds
@@ -262,6 +262,12 @@ def main(args):
                             f"(bounds {bounds[i].tolist()}): check its subtask signals")
 
     present = bounds[:, :, 1] > bounds[:, :, 0]
+    if args.source == "heuristic" and args.close_rule == "reclose":
+        placed = present[:, 1]                     # a user's task that pushes with open fingers has no close at all
+        if placed.sum() >= 4 and present[placed, 2].mean() < 0.5:
+            print(f"note: 'close' is present in only {int(present[placed, 2].sum())} of the {int(placed.sum())} demos "
+                  "that reach place: --close-rule reclose expects the fingers to close again for the push; "
+                  "if this task closes with open fingers, use --close-rule rest")
     print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}; "
           f"gripper open >= {open_width:.4f} m, shut-empty <= {empty_width:.4f} m")
     print("subtasks present: " + ", ".join(f"{n} {int(present[:, j].sum())}/{N}" for j, n in enumerate(subtask_names)))

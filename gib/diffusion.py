@@ -376,7 +376,7 @@ def make_checkpoint(policy: DiffusionPolicy, ema: EMA, **meta) -> dict:
 def load_policy(path, device="cpu"):
     """Rebuild the EMA policy from a checkpoint. Returns (policy in eval mode, meta dict)."""
     with warnings.catch_warnings():   # a junk file draws a pickle-protocol warning before its error
-        warnings.simplefilter("ignore", UserWarning)
+        warnings.filterwarnings("ignore", message=".*pickle protocol.*", category=UserWarning)
         ck = torch.load(path, map_location="cpu", weights_only=True)
     cfg = PolicyConfig.from_dict(ck["config"])
     pol = DiffusionPolicy(cfg, Normalizer.from_state_dict(ck["obs_norm"]), Normalizer.from_state_dict(ck["act_norm"]))

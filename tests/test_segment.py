@@ -3,7 +3,7 @@ import h5py
 import numpy as np
 import pytest
 
-from gib.io import UserError, signal_bounds
+from gib.io import UserError, load_demos, signal_bounds
 
 
 @pytest.fixture
@@ -173,3 +173,42 @@ def test_heuristic_close_presence_matches_env_on_recorded_demos(seg, stage, kind
                 assert rest[2, 1] > rest[2, 0]
     finally:
         env.close()
+
+
+def test_main_close_rule_default_and_plumbing_on_a_crowd_collection(seg, stage, tmp_path):
+    """03's command line defaults to --close-rule reclose and passes it on: on a small crowd
+    collection whose users give up after a place outside and after a drop, the default has close
+    exactly where the labels say it was attempted; --close-rule rest gives those two demos a close
+    that neither the labels nor the env signals have."""
+    assert seg.build_parser().parse_args([]).close_rule == "reclose"
+    c = stage("01_collect")
+    h5 = tmp_path / "crowd.hdf5"
+    c.main(c.build_parser().parse_args(["--config", "crowd", "--n-lay", "5", "--seed", "2", "--out", str(h5),
+                                        "--figures", ""]))
+    attempted = np.array([np.asarray(d["gt_subtask_good"])[2] != -1 for d in load_demos(h5)["demos"]])
+    present = lambda b: b[:, 2, 1] > b[:, 2, 0]
+    env_b = run(seg, "--data", str(h5), "--out", str(tmp_path / "e.npz"), "--source", "env", "--figure", "")
+    default_b = run(seg, "--data", str(h5), "--out", str(tmp_path / "h.npz"), "--figure", "")
+    rest_b = run(seg, "--data", str(h5), "--out", str(tmp_path / "r.npz"), "--figure", "", "--close-rule", "rest")
+    assert (present(default_b) == attempted).all()
+    stubs = present(rest_b) & ~attempted
+    assert stubs.sum() == 2 and not present(env_b)[stubs].any()
+
+
+def test_open_finger_push_draws_a_note_and_rest_keeps_close(seg, tmp_path, capsys):
+    """A task whose demos push with open fingers has no close under reclose: 03 says so and names
+    --close-rule rest, which gives every such demo its close back."""
+    from synthetic import write_synthetic_demos
+
+    h5 = tmp_path / "demos.hdf5"
+    write_synthetic_demos(h5)
+    with h5py.File(h5, "r+") as f:
+        for n in f["data"]:
+            q = f["data"][n]["obs"]["robot0_gripper_qpos"]
+            q[...] = np.where(q[...] < 0.01, 0.04, q[...])   # the push with open fingers instead of shut
+    b = run(seg, "--data", str(h5), "--out", str(tmp_path / "h.npz"), "--figure", "")
+    assert not (b[:, 2, 1] > b[:, 2, 0]).any()
+    assert "--close-rule rest" in capsys.readouterr().out
+    r = run(seg, "--data", str(h5), "--out", str(tmp_path / "r.npz"), "--figure", "", "--close-rule", "rest")
+    assert (r[:8, 2, 1] > r[:8, 2, 0]).all()          # the 8 clean demos (the lay ones carry planted detours)
+    assert "--close-rule rest" not in capsys.readouterr().out

@@ -2,14 +2,15 @@
 aggregates of GiB's per-step d (does phi see what makes a partial close an error?).
 Usage (repository root): .venv/bin/python measurements/scoring_crowd/close_auc.py /tmp/close_rule/crowd_s101 ...
 """
-import sys, numpy as np, subprocess
+import sys, tempfile, numpy as np, subprocess
 sys.path.insert(0,'.')
 from gib.io import load_demos, demo_starts, episode_ends
 from sklearn.metrics import roc_auc_score
+tmp = tempfile.mkdtemp()
 for s in sys.argv[1:]:
     D=s
-    subprocess.run(f".venv/bin/python 04_score.py --method gib --rho 0 --data {D}/demos.hdf5 --bed {D}/bed.npz --segments {D}/reclose/segments.npz --figures '' --out /tmp/g.npz > /dev/null", shell=True)
-    d=np.load('/tmp/g.npz')['d']; B=np.load(f'{D}/reclose/segments.npz')['bounds']; dm=load_demos(f'{D}/demos.hdf5')
+    subprocess.run(f".venv/bin/python 04_score.py --method gib --rho 0 --data {D}/demos.hdf5 --bed {D}/bed.npz --segments {D}/reclose/segments.npz --figures '' --out {tmp}/g.npz > /dev/null", shell=True)
+    d=np.load(f'{tmp}/g.npz')['d']; B=np.load(f'{D}/reclose/segments.npz')['bounds']; dm=load_demos(f'{D}/demos.hdf5')
     T=np.array([len(x['actions']) for x in dm['demos']]); st=demo_starts(episode_ends(T))
     y=[]; f={k:[] for k in ['mean','p90','last10','max','len']}
     for i,x in enumerate(dm['demos']):

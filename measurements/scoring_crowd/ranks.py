@@ -1,5 +1,5 @@
 """Where the partial closes rank among all present subtasks (mean and p90 aggregates, raw and
-normalised per subtask). Usage: .venv/bin/python measurements/scoring_crowd/ranks.py DIR ...  (labels measure only)"""
+normalised per subtask). Usage: .venv/bin/python measurements/scoring_crowd/ranks.py DIR ...  (from the repository root; ranks count from 1; labels measure only)"""
 import sys, numpy as np
 exec(open('measurements/scoring_crowd/variants.py').read().split("def run(D):")[0])
 def ranks(D, an):
@@ -17,7 +17,7 @@ def ranks(D, an):
             mu,_,Si,_=sc.gaussian_of_good_steps(x.z[np.concatenate([rows[m] for m in kept if m!=i])],cond); O[i,j]=f(sc.mahalanobis(x.z[rows[i]],mu,Si))
     for nm, s in [("raw",S)] + [("norm",(S-np.nanmedian(O,0))/(1.4826*np.nanmedian(np.abs(O-np.nanmedian(O,0)),0)))]:
         s=np.where(x.present,s,-np.inf); order=np.dstack(np.unravel_index(np.argsort(-s,axis=None),s.shape))[0]
-        r=[n for n,(i,j) in enumerate(order) if x.gt_errors[i][j]=='partial_close']
+        r=[n for n,(i,j) in enumerate(order, 1) if x.gt_errors[i][j]=='partial_close']
         nb=int(((x.gt_good==0)&x.present).sum())
         print(D.rstrip('/').split('/')[-1], an, nm, 'n_bad',nb,'partial-close ranks', r)
 for D in sys.argv[1:]:
