@@ -78,7 +78,8 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
     close     is the rest, when the fingers close again (width < open_width) after that release:
               the push of the drawer. If they stay open to the end, the demo gave up after
               the release (a drop or a place outside left as it is): close was never
-              attempted, so it is absent and place runs to T, as the env signals have it.
+              attempted, so it is absent and place runs to T, as the labels have it (and
+              the env signals, but for a demo that ends holding the broccoli in the drawer).
               close_rule="rest" is the first script instead: close is always the rest, so
               such a demo gets a close "stub" of the few steps after its release.
     Written for the k = 3 drawer task; other tasks need their own cues.
@@ -262,15 +263,15 @@ def main(args):
                             f"(bounds {bounds[i].tolist()}): check its subtask signals")
 
     present = bounds[:, :, 1] > bounds[:, :, 0]
+    print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}; "
+          f"gripper open >= {open_width:.4f} m, shut-empty <= {empty_width:.4f} m")
+    print("subtasks present: " + ", ".join(f"{n} {int(present[:, j].sum())}/{N}" for j, n in enumerate(subtask_names)))
     if args.source == "heuristic" and args.close_rule == "reclose":
         placed = present[:, 1]                     # a user's task that pushes with open fingers has no close at all
         if placed.sum() >= 4 and present[placed, 2].mean() < 0.5:
             print(f"note: 'close' is present in only {int(present[placed, 2].sum())} of the {int(placed.sum())} demos "
                   "that reach place: --close-rule reclose expects the fingers to close again for the push; "
                   "if this task closes with open fingers, use --close-rule rest")
-    print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}; "
-          f"gripper open >= {open_width:.4f} m, shut-empty <= {empty_width:.4f} m")
-    print("subtasks present: " + ", ".join(f"{n} {int(present[:, j].sum())}/{N}" for j, n in enumerate(subtask_names)))
     if hb is not None and eb is not None:
         stats = compare(hb, eb)
         groups = demo_groups(demos)
