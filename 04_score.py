@@ -7,6 +7,16 @@ Evaluation" and "Scoring Subtasks", Eq. 4, 5, 6) and the problem formulation
 Mahalanobis distance d to its subtask's Gaussian; a subtask's score is the mean
 d over its steps; the rho highest-scoring subtasks get beta_ij = 0, all others 1.
 
+--scoring paper (the default) is exactly that. --scoring robust is NOT the paper (README
+"Scoring"): each subtask's steps are cut into 4 phases of equal duration with one Gaussian
+each (--phases 4), each Gaussian is fitted by scikit-learn's MinCovDet, robust to the bad
+steps among the w = 1 demos (--fit mcd), and a subtask's score is the 90th percentile of its
+d (--aggregate p90). It is for data where good demos are scarce and BED must keep demos with
+errors (the Makefile uses it for CONFIG=crowd): on held-out crowd collections it lifts GiB's
+AUROC from 0.86-0.91 to 0.97-0.99 and finds the partial closes, the error that costs the
+policy most, which the paper's scoring misses; on held-out expert-rich collections, whose
+w = 1 set is clean, it is worse (0.85-0.97 against 0.97-0.98).
+
 --method picks the mask (all applied the same way, as in the paper):
   gib             Eq. 4-6 + Eq. 2 (this file).
   all             keep every subtask ("All data").
@@ -30,19 +40,22 @@ Reads:  data/demos.hdf5 (01_collect.py), data/bed.npz (02_bed.py), data/segments
 Writes: data/mask_<method>.npz  demo_names (N,) str, scores (N,k) float32 (higher = worse,
                                 NaN where absent), beta (N,k) int8, step_weight (sum T_i,) float32,
                                 episode_ends (N,) int64, d (sum T_i,) float32 (per-step
-                                Mahalanobis; NaN for methods other than gib), rho (int), method (str)
+                                Mahalanobis; NaN for methods other than gib), rho (int), method (str),
+                                scoring (str: gib's --scoring with its phases, fit and aggregate; "" otherwise)
         data/detect_<method>.json  detection metrics where the HDF5 has ground truth
         figures/scores_ranked.png, figures/latent_pca.png, figures/mahalanobis_<demo>.png (gib)
 
 Example:
     python 04_score.py --method gib --rho 40 --data data/demos.hdf5 --bed data/bed.npz \\
         --segments data/segments.npz --out data/mask_gib.npz
+    python 04_score.py --method gib --rho auto --scoring robust --data crowd/data/demos.hdf5 \\
+        --bed crowd/data/bed.npz --segments crowd/data/segments.npz --out crowd/data/mask_gib.npz
 """
 from __future__ import annotations
 
 import argparse
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,10 +68,8 @@ from gib.io import (LOWDIM_KEYS, UserError, atomic_path, beta_digest, check_demo
 # ----------------------------------------------------------------------------
 # GiB: Eq. (4), (5), (6) and the subtask score
 # ----------------------------------------------------------------------------
-def gaussian_of_good_steps(X: np.ndarray, cond_max: float):
-    """Eq. 5: mu^j and the unbiased Sigma^j of the set X^j; returns (mu, Sigma, Sigma_inv, n_floored)."""
-    mu = X.mean(axis=0)                                          # Eq. (5), mu^j
-    Sigma = (X - mu).T @ (X - mu) / (len(X) - 1)                 # Eq. (5), Sigma^j (unbiased)
+def floored_inverse(Sigma: np.ndarray, cond_max: float):
+    """(Sigma^-1 with Sigma's eigenvalues floored at max_eigenvalue / cond_max, number floored)."""
     # Deviation: Sigma^j can be singular or ill-conditioned (fewer good steps than
     # latent dimensions, a latent unit that never varies in good demos). Its
     # eigenvalues are floored at max_eigenvalue / cond_max before inverting, so d
@@ -66,9 +77,41 @@ def gaussian_of_good_steps(X: np.ndarray, cond_max: float):
     lam, V = np.linalg.eigh(Sigma)
     top = max(float(lam.max()), 1e-12)
     floor = top / cond_max
-    n_floored = int(np.sum(lam < floor))
-    Sigma_inv = (V / np.maximum(lam, floor)) @ V.T
+    return (V / np.maximum(lam, floor)) @ V.T, int(np.sum(lam < floor))
+
+
+def gaussian_of_good_steps(X: np.ndarray, cond_max: float):
+    """Eq. 5: mu^j and the unbiased Sigma^j of the set X^j; returns (mu, Sigma, Sigma_inv, n_floored)."""
+    mu = X.mean(axis=0)                                          # Eq. (5), mu^j
+    Sigma = (X - mu).T @ (X - mu) / (len(X) - 1)                 # Eq. (5), Sigma^j (unbiased)
+    Sigma_inv, n_floored = floored_inverse(Sigma, cond_max)
     return mu, Sigma, Sigma_inv, n_floored
+
+
+def robust_gaussian_of_good_steps(X: np.ndarray, cond_max: float, seed: int = 0):
+    """Eq. 5 fitted robustly (--fit mcd, not the paper): scikit-learn's MinCovDet location and covariance.
+
+    Returns (mu, Sigma, Sigma_inv, n_floored, note); with too few steps for MCD (at most twice the
+    latent size) it falls back to Eq. 5's sample estimate.
+    """
+    import warnings
+
+    from sklearn.covariance import MinCovDet
+
+    # Deviation (--fit mcd, part of --scoring robust; the paper: the sample estimate).
+    # Where good data is scarce, BED must keep demos with errors (at m = 0.5 in the crowd, 11-19 of
+    # the 25-27 it keeps), and their bad steps enter Eq. 4's X^j and widen Sigma^j. MinCovDet fits
+    # mu and Sigma on the most concentrated half of X^j and reweights, so those steps count little.
+    if len(X) <= 2 * X.shape[1]:
+        return (*gaussian_of_good_steps(X, cond_max), "mcd: too few steps, sample fit")
+    with warnings.catch_warnings():
+        # FastMCD's C-steps on latents with near-constant units: harmless numerical notes
+        warnings.filterwarnings("ignore", message="Determinant has increased")
+        warnings.filterwarnings("ignore", message="The covariance matrix associated to your dataset is not full rank")
+        mcd = MinCovDet(random_state=seed).fit(X)
+    Sigma = mcd.covariance_
+    Sigma_inv, n_floored = floored_inverse(Sigma, cond_max)
+    return mcd.location_, Sigma, Sigma_inv, n_floored, ""
 
 
 def mahalanobis(z: np.ndarray, mu: np.ndarray, Sigma_inv: np.ndarray) -> np.ndarray:
@@ -77,11 +120,29 @@ def mahalanobis(z: np.ndarray, mu: np.ndarray, Sigma_inv: np.ndarray) -> np.ndar
     return np.sqrt(np.maximum(np.einsum("td,de,te->t", diff, Sigma_inv, diff), 0.0))
 
 
-def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean"):
-    """Per-step d (sum T_i,) and subtask scores (N, k): the mean d over the subtask's steps.
+def phase_index(T: int, phases: int) -> np.ndarray:
+    """(T,) the phase b = floor(phases * t / T) of each step t of a T-step subtask (--phases)."""
+    return np.minimum(np.arange(T) * phases // max(T, 1), phases - 1)
+
+
+def fit_gaussian(X, cond_max, fit="sample", seed=0):
+    """Eq. 5 on the set X: the paper's sample estimate (fit="sample") or MinCovDet (fit="mcd")."""
+    if fit == "sample":
+        return (*gaussian_of_good_steps(X, cond_max), "")
+    if fit == "mcd":
+        return robust_gaussian_of_good_steps(X, cond_max, seed)
+    raise ValueError(f"unknown fit {fit!r}: sample or mcd")
+
+
+def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean", phases=1, fit="sample", seed=0):
+    """Per-step d (sum T_i,) and subtask scores (N, k) by Eq. 4-6; the defaults are the paper's scoring.
 
     z (sum T_i, latent_dim) the BED latents, B (N, k, 2) the subtask bounds, w_binary (N,) BED's w.
-    aggregate="p90" or "sum" score by other statistics of d (not the paper; see aggregate_d, --aggregate).
+    The paper (phases=1, fit="sample", aggregate="mean"): one Gaussian per subtask j from the w = 1
+    demos' steps, a subtask's score the mean d over its steps. Not the paper (--scoring robust):
+    phases > 1 fits one Gaussian per phase of subtask j (its steps cut into `phases` equal parts of
+    its duration), fit="mcd" fits it robustly, aggregate="p90" or "sum" score by other statistics of d.
+    Returns (d, scores, gaussians): gaussians[j][b] describes the Gaussian of phase b of subtask j.
     """
     N, k, _ = B.shape
     latent_dim = z.shape[1]
@@ -90,28 +151,41 @@ def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean"):
     gaussians = []
     for j in range(k):
         rows = [np.r_[subtask_rows(starts, B, i, j)] for i in range(N)]     # z_t^{i,j}, t = 1..T_i^j
-        # Eq. (4): X^j = { z_t^{i,j} | i = 1..N, t = 1..T_i^j, w[i] = 1 }
-        good = [r for i, r in enumerate(rows) if w_binary[i] == 1]
-        X = z[np.concatenate(good)] if good else np.zeros((0, latent_dim))
-        note = ""
-        if len(X) < 2:
-            # Deviation: no good demo has subtask j (or only one step of it): fall back
-            # to all demos' steps of subtask j, and to the identity covariance if
-            # even that has fewer than two steps. Why: Eq. (4)'s X^j is then empty and
-            # Eq. (5) undefined (e.g. BED rejected every demo); scoring must still run.
-            X = z[np.concatenate(rows)] if any(len(r) for r in rows) else X
-            note = "fallback: all demos"
-        if len(X) >= 2:
-            mu, Sigma, Sigma_inv, n_floored = gaussian_of_good_steps(X, cond_max)   # Eq. (5)
-        else:
-            mu = X.mean(0) if len(X) else np.zeros(latent_dim)
-            Sigma, Sigma_inv, n_floored, note = np.eye(latent_dim), np.eye(latent_dim), 0, "identity covariance"
-        gaussians.append(dict(mu=mu, Sigma=Sigma, n=len(X), n_floored=n_floored, note=note,
-                              cond=float(np.linalg.cond(Sigma))))
-        ref_len = float(np.median([len(r) for r in good if len(r)])) if any(len(r) for r in good) else 1.0
+        # Deviation (--phases, not the paper; 1 = the paper): a subtask is a path, and one Gaussian
+        # over all its steps calls every state on that path normal, in any order. A partial close
+        # visits only states a good close passes through (a half-open drawer), yet ends where no good
+        # close ends. One Gaussian per phase (an equal share of the subtask's duration) sees where on
+        # the path a state belongs. Chosen on held-out crowd collections (README "Scoring").
+        phase = [phase_index(len(r), phases) for r in rows]
+        gaussians.append([])
+        for b in range(phases):
+            prow = [r[ph == b] for r, ph in zip(rows, phase)]
+            # Eq. (4): X^j = { z_t^{i,j} | i = 1..N, t = 1..T_i^j, w[i] = 1 }  (of phase b)
+            good = [r for i, r in enumerate(prow) if w_binary[i] == 1]
+            X = z[np.concatenate(good)] if good else np.zeros((0, latent_dim))
+            note = ""
+            if len(X) < 2:
+                # Deviation: no good demo has subtask j (or only one step of it): fall back
+                # to all demos' steps of subtask j, and to the identity covariance if
+                # even that has fewer than two steps. Why: Eq. (4)'s X^j is then empty and
+                # Eq. (5) undefined (e.g. BED rejected every demo); scoring must still run.
+                X = z[np.concatenate(prow)] if any(len(r) for r in prow) else X
+                note = "fallback: all demos"
+            if len(X) >= 2:
+                mu, Sigma, Sigma_inv, n_floored, fit_note = fit_gaussian(X, cond_max, fit, seed)   # Eq. (5)
+                note = ", ".join(n for n in (note, fit_note) if n)
+            else:
+                mu = X.mean(0) if len(X) else np.zeros(latent_dim)
+                Sigma, Sigma_inv, n_floored, note = np.eye(latent_dim), np.eye(latent_dim), 0, "identity covariance"
+            gaussians[j].append(dict(mu=mu, Sigma=Sigma, n=len(X), n_floored=n_floored, note=note,
+                                     cond=float(np.linalg.cond(Sigma))))
+            for r in prow:
+                if len(r):
+                    d[r] = mahalanobis(z[r], mu, Sigma_inv)                   # Eq. (6)
+        lengths = [len(r) for i, r in enumerate(rows) if w_binary[i] == 1 and len(r)]
+        ref_len = float(np.median(lengths)) if lengths else 1.0
         for i in range(N):
             if len(rows[i]):
-                d[rows[i]] = mahalanobis(z[rows[i]], mu, Sigma_inv)   # Eq. (6)
                 scores[i, j] = aggregate_d(d[rows[i]], aggregate, ref_len)
     return d, scores, gaussians
 
@@ -126,8 +200,8 @@ def aggregate_d(d, aggregate="mean", ref_len=1.0):
     """
     if aggregate == "mean":
         return float(d.mean())                 # "averaging across the subtask"
-    # Deviation (opt-in, measured in README "Scoring variants"): the paper averages; p90 and sum
-    # weigh a subtask's abnormal steps more, which the mean dilutes.
+    # Deviation (p90 is part of --scoring robust; sum is opt-in; README "Scoring"): the
+    # paper averages; p90 and sum weigh a subtask's abnormal steps more, which the mean dilutes.
     if aggregate == "p90":
         return float(np.percentile(d, 90))
     if aggregate == "sum":
@@ -151,7 +225,8 @@ def top_rho_beta(scores: np.ndarray, present: np.ndarray, rho: int) -> np.ndarra
     return beta
 
 
-def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggregate="mean"):
+def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggregate="mean", phases=1,
+                   fit="sample", seed=0, scored=None):
     """--rho auto: how many subtasks to remove, from the data alone (no labels, no policy).
 
     Deviation: the paper tunes rho on policy success (Fig. 5), which needs a trained policy per
@@ -162,9 +237,13 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
     demo, whose out-of-sample score lies above their subtask's tolerance: the leave-one-out score
     for a w = 1 demo, the ordinary Eq. 6 score for a w = 0 demo (it is never in the fit). rho is a
     count only: Eq. 2 then removes the rho highest-scoring subtasks. Returns (rho, tolerance per subtask).
+    With fit="mcd" the w = 1 demos' own scores stand in for the leave-one-out ones: MinCovDet is
+    fitted on the most concentrated half of the steps, so an outlying demo does not vouch for itself
+    anyway, and one MCD fit per left-out demo would cost N times as much. scored: gib_scores' result
+    on the same arguments, if already computed.
     """
     N, k, _ = B.shape
-    _, scores, _ = gib_scores(z, B, w_binary, starts, cond_max, aggregate)
+    d, scores, _ = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
     out_of_sample = scores.copy()
     tol = np.full(k, np.inf)
     for j in range(k):
@@ -172,13 +251,22 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
         kept = [i for i in range(N) if w_binary[i] == 1 and len(rows[i])]
         if len(kept) < 3:
             continue  # too few kept demos to estimate a tolerance: no subtask j counts toward rho
-        loo = []
-        for i in kept:
-            X = z[np.concatenate([rows[m] for m in kept if m != i])]
-            mu, _, Sigma_inv, _ = gaussian_of_good_steps(X, cond_max)                   # Eq. (5)
-            ref_len = float(np.median([len(rows[m]) for m in kept if m != i]))
-            loo.append(aggregate_d(mahalanobis(z[rows[i]], mu, Sigma_inv), aggregate, ref_len))  # Eq. (6)
-        loo = np.array(loo)
+        if fit == "mcd":
+            loo = scores[kept, j]
+        else:
+            phase = [phase_index(len(r), phases) for r in rows]
+            loo = []
+            for i in kept:
+                di = d[rows[i]].copy()  # a phase no other kept demo reaches keeps its in-sample d
+                for b in range(phases):
+                    X = z[np.concatenate([rows[m][phase[m] == b] for m in kept if m != i])]
+                    if len(X) < 2:
+                        continue
+                    mu, _, Sigma_inv, _ = gaussian_of_good_steps(X, cond_max)                  # Eq. (5)
+                    di[phase[i] == b] = mahalanobis(z[rows[i][phase[i] == b]], mu, Sigma_inv)   # Eq. (6)
+                ref_len = float(np.median([len(rows[m]) for m in kept if m != i]))
+                loo.append(aggregate_d(di, aggregate, ref_len))
+            loo = np.array(loo)
         out_of_sample[kept, j] = loo
         med = np.median(loo)
         tol[j] = med + n_mad * 1.4826 * np.median(np.abs(loo - med))
@@ -206,17 +294,45 @@ class Inputs:
     has_gt: bool           # every demo has gt_subtask_good
     gt_good: np.ndarray    # (N, k) 1 good, 0 bad, -1 never attempted (all -1 without ground truth)
     gt_errors: list        # (N, k) error kind names, "" where none
+    cache: dict = field(default_factory=dict)   # gib_scored's results
+
+
+SCORINGS = {  # --scoring: GiB's subtask scoring, as a preset of --phases, --fit and --aggregate
+    "paper": dict(phases=1, fit="sample", aggregate="mean"),   # Eq. 4-6 exactly as in the paper
+    "robust": dict(phases=4, fit="mcd", aggregate="p90"),      # not the paper: README "Scoring"
+}
+
+
+def resolve_scoring(args):
+    """Fill --phases, --fit and --aggregate from the --scoring preset where not given; return its label."""
+    for key, value in SCORINGS[args.scoring].items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    custom = any(getattr(args, key) != v for key, v in SCORINGS[args.scoring].items())
+    return (f"{'custom' if custom else args.scoring}: phases {args.phases}, fit {args.fit}, "
+            f"aggregate {args.aggregate}")
+
+
+def gib_scored(x: Inputs, args):
+    """gib_scores on x with the resolved scoring, computed once per run (--rho auto needs it too)."""
+    key = (args.phases, args.fit, args.aggregate, args.cond_max, args.seed)
+    if key not in x.cache:
+        x.cache[key] = gib_scores(x.z, x.B, x.w_binary, x.starts, args.cond_max, args.aggregate,
+                                  args.phases, args.fit, args.seed)
+    return x.cache[key]
 
 
 def mask_gib(x: Inputs, args):
     """GiB: Eq. 4-6 on BED's latents, then Eq. 2's top-rho cut."""
-    d, scores, gaussians = gib_scores(x.z, x.B, x.w_binary, x.starts, args.cond_max, args.aggregate)
+    d, scores, gaussians = gib_scored(x, args)
     beta = top_rho_beta(scores, x.present, args.rho)                          # Eq. (2)
-    print(f"GiB: Gaussians from the {int(x.w_binary.sum())}/{len(x.names)} demos with w = 1 "
-          f"(latent size {x.z.shape[1]})")
-    for j, g in enumerate(gaussians):
-        print(f"  {x.subtask_names[j]:<8} |X^j| = {g['n']:>6}  cond(Sigma^j) = {g['cond']:.3g}  "
-              f"eigenvalues floored: {g['n_floored']} {g['note']}")
+    print(f"GiB ({args.scoring_label}): Gaussians from the {int(x.w_binary.sum())}/{len(x.names)} demos "
+          f"with w = 1 (latent size {x.z.shape[1]})")
+    for j, per_phase in enumerate(gaussians):
+        for b, g in enumerate(per_phase):
+            where = x.subtask_names[j] + (f" {b + 1}/{len(per_phase)}" if len(per_phase) > 1 else "")
+            print(f"  {where:<12} |X^j| = {g['n']:>6}  cond(Sigma^j) = {g['cond']:.3g}  "
+                  f"eigenvalues floored: {g['n_floored']} {g['note']}")
     return dict(scores=scores, beta=beta, d=d, gaussians=gaussians)
 
 
@@ -376,7 +492,8 @@ def summarize_detection(folder: Path) -> str:
         r = runs[m]
         per = r.get("recall_per_error_kind", {})
         rho = str(r["rho"]) if m in RHO_METHODS else "–"  # the other masks do not use rho
-        cells = [METHOD_LABELS.get(m, m), rho, f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
+        label = METHOD_LABELS.get(m, m) + (f" [{r['scoring']}]" if r.get("scoring") else "")
+        cells = [label, rho, f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
                  str(r["n_removed"])] + [f"{per[k]['removed']}/{per[k]['total']}" if k in per else "–" for k in kinds]
         lines.append("| " + " | ".join(cells) + " |")
     any_run = runs[order[0]]
@@ -473,7 +590,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated demo names for figures/mahalanobis_<demo>.png, or 'auto'")
     p.add_argument("--cond-max", type=float, default=1e6,
                    help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
-    p.add_argument("--aggregate", default="mean", choices=["mean", "p90", "sum"],
+    p.add_argument("--scoring", default="paper", choices=list(SCORINGS),
+                   help="gib: 'paper' is Eq. 4-6 exactly (one Gaussian per subtask, sample mean and "
+                        "covariance, a subtask's score its mean d); 'robust' (NOT the paper; README "
+                        "'Scoring'; for data where BED must keep demos with errors, e.g. the crowd) is "
+                        "--phases 4 --fit mcd --aggregate p90. The three flags below override the preset")
+    p.add_argument("--phases", type=int, default=None,
+                   help="gib: Gaussians per subtask, one per equal share of its duration (1 = the paper)")
+    p.add_argument("--fit", default=None, choices=["sample", "mcd"],
+                   help="gib: Eq. 5's mu and Sigma as the sample mean and covariance (the paper) or "
+                        "scikit-learn's MinCovDet (robust to the bad steps among the w = 1 demos)")
+    p.add_argument("--aggregate", default=None, choices=["mean", "p90", "sum"],
                    help="gib: a subtask's score is the mean d over its steps (the paper) or, as variants "
                         "that are NOT the paper, the 90th percentile or the sum over its steps per "
                         "median good-subtask length (aggregate_d)")
@@ -485,7 +612,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
     p.add_argument("--deminf-steps", type=int, default=1000, help="deminf: VAE training steps")
     p.add_argument("--deminf-chunk", type=int, default=8, help="deminf: action chunk length H")
-    p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs)")
+    p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs, gib's MinCovDet)")
     return p
 
 
@@ -495,9 +622,16 @@ def save_figures(fig_dir: Path, x: Inputs, m: dict, args, metrics):
 
     scores, beta = m["scores"], m["beta"]
     plot_scores_ranked(fig_dir / "scores_ranked.png", scores, beta, x.present, x.gt_good, x.subtask_names,
-                       args.rho, metrics["auroc"] if metrics else None, "GiB")
+                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring})",
+                       {"mean": "mean Mahalanobis d", "p90": "90th percentile of Mahalanobis d",
+                        "sum": "sum of d / median good length"}[args.aggregate])
+    step_phase = np.zeros(len(x.z), int)
+    for i in range(len(x.names)):
+        for j in range(len(x.subtask_names)):
+            r = subtask_rows(x.starts, x.B, i, j)
+            step_phase[r] = phase_index(len(np.r_[r]), args.phases)
     plot_latent_pca(fig_dir / "latent_pca.png", x.z, x.B, x.starts, x.gt_good, m["gaussians"], x.subtask_names,
-                    args.cond_max)
+                    args.cond_max, step_phase=step_phase)
     ranked = np.sort(scores[x.present])[::-1]
     cut = float((ranked[args.rho - 1] + ranked[args.rho]) / 2) if 0 < args.rho < len(ranked) else None
     for i in pick_plot_demos(args.plot_demos, x.names, scores, x.gt_good, x.operators):
@@ -525,6 +659,8 @@ def main(args):
     check_range("cond_max", args.cond_max, 1.0, lo_open=True)
     if args.rho != "auto":
         check_range("rho", args.rho, 0, what="the number of subtasks to remove")
+    args.scoring_label = resolve_scoring(args)
+    check_range("phases", args.phases, 1)
     check_range("lof_neighbors", args.lof_neighbors, 1)
     check_range("deminf_steps", args.deminf_steps, 1)
     check_range("deminf_chunk", args.deminf_chunk, 1)
@@ -541,9 +677,11 @@ def main(args):
     n_present = int(x.present.sum())
     if args.rho == "auto":  # the same rule for every method, so masks of one data set share their rho
         args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
-                                       aggregate=args.aggregate)
-        print(f"--rho auto: rho = {args.rho} (present subtasks whose out-of-sample score is above their tolerance, "
-              f"median + 3 MAD of the leave-one-out scores of the w = 1 demos: " + ", ".join(
+                                       aggregate=args.aggregate, phases=args.phases, fit=args.fit, seed=args.seed,
+                                       scored=gib_scored(x, args))
+        own = "own" if args.fit == "mcd" else "leave-one-out"
+        print(f"--rho auto ({args.scoring_label}): rho = {args.rho} (present subtasks whose out-of-sample score "
+              f"is above their tolerance, median + 3 MAD of the {own} scores of the w = 1 demos: " + ", ".join(
                   f"{n} {t:.2f}" for n, t in zip(x.subtask_names, tol)) + ")")
     if args.rho > n_present:
         raise UserError(f"--rho {args.rho} exceeds the {n_present} subtasks present "
@@ -564,7 +702,7 @@ def main(args):
     if x.has_gt:
         metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
         metrics.update(method=name, data=str(args.data), segments=str(args.segments), mask=out.name,
-                       beta_sha256=beta_digest(beta))
+                       beta_sha256=beta_digest(beta), scoring=args.scoring_label if args.method == "gib" else None)
         print_metrics(name, metrics)
     else:
         print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")
@@ -572,7 +710,8 @@ def main(args):
         save_figures(Path(args.figures), x, m, args, metrics)
 
     save_npz(out, nan_ok=("scores", "d"), demo_names=np.array(x.names, dtype=str), scores=scores, beta=beta, step_weight=step_weight,
-             episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho), method=np.array(name))
+             episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho), method=np.array(name),
+             scoring=np.array(args.scoring_label if args.method == "gib" else ""))
     if metrics is not None:
         save_json(detect_out, metrics)
     print(f"wrote {out}" + (f" and {detect_out}" if metrics is not None else ""))

@@ -48,6 +48,10 @@ EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 CONFIG ?= expert-rich
 P := $(if $(filter expert-rich,$(CONFIG)),,$(CONFIG)/)
 FIG := $(P)figures
+# SCORING: 04's GiB scoring. The crowd (good demos scarce, BED keeps demos with errors) uses
+# --scoring robust (phase Gaussians, MinCovDet, p90); the expert-rich set the paper's Eq. 4-6.
+# Each chosen on held-out collections of its config (README "Scoring").
+SCORING ?= $(if $(filter crowd,$(CONFIG)),robust,paper)
 
 # ---- the pipeline ---------------------------------------------------------
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
@@ -60,7 +64,7 @@ $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
 
 $(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py gib/baselines.py
-	$(PY) 04_score.py --method $* --rho $(RHO) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
+	$(PY) 04_score.py --method $* --rho $(RHO) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
 	    --segments $(P)data/segments.npz --figures $(FIG) --out $@
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
@@ -89,7 +93,7 @@ reproduce: $(VENV)/.installed
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
 $(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py
-	$(PY) 04_score.py --method gib --rho $(1) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
+	$(PY) 04_score.py --method gib --rho $(1) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
 	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
 endef
 define RHO_RULES
@@ -169,7 +173,7 @@ $(4)/data/bed.npz: $(4)/data/demos.hdf5 02_bed.py gib/nets.py
 $(4)/data/segments.npz: $(4)/data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $$< --out $$@ --source heuristic --figure ""
 $(4)/data/mask_%.npz: $(4)/data/bed.npz $(4)/data/segments.npz 04_score.py
-	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(4)/data/demos.hdf5 \
+	$(PY) 04_score.py --method $$* --rho $(RHO) --scoring robust --data $(4)/data/demos.hdf5 \
 	    --bed $(4)/data/bed.npz --segments $(4)/data/segments.npz --figures "" --out $$@
 $(4)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(4)/results/eval_$(m)_s$(s).json))
 	$(PY) 06_eval.py --summarize $(4)/results --reference oracle_subtask --figure $(4)/success.png

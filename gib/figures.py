@@ -319,7 +319,8 @@ GT_LABEL = {1: "good (ground truth)", 0: "bad (ground truth)", -1: "no label"}
 GT_SHORT = {1: "good", 0: "bad", -1: "no label"}
 
 
-def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho, auroc, method):
+def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho, auroc, method,
+                       score_label="mean Mahalanobis d"):
     plt = pyplot()
 
     ii, jj = np.nonzero(present)
@@ -339,7 +340,7 @@ def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho,
         ax.text(rho + 0.5, ax.get_ylim()[1], f"  rho = {rho}: left of the line beta = 0", va="top", fontsize=9)
     ax.set_yscale("log")
     ax.set_xlabel("rank (1 = most deviating subtask)")
-    ax.set_ylabel("subtask score: mean Mahalanobis d")
+    ax.set_ylabel(f"subtask score: {score_label}")
     a = "n/a" if auroc is None else f"{auroc:.3f}"
     ax.set_title(f"{method}: every present subtask ranked by its score (AUROC vs ground truth {a})")
     ax.legend(fontsize=7, ncol=3, loc="upper right", bbox_to_anchor=(1.0, 0.9))
@@ -347,12 +348,27 @@ def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho,
     save_figure(fig, path)
 
 
-def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_max, seed=0):
+def whiten_by_phase(z, rows, per_phase, step_phase, cond_max):
+    """(len(rows), d) u = Lambda^-1/2 V^T (z_t - mu) for each row t, with (mu, Sigma) the Gaussian of
+    its phase step_phase[t] (per_phase[b]: 04's gib_scores, one subtask) and Sigma's eigenvalues
+    floored as in Eq. 6, so |u| is the step's d."""
+    U = np.zeros((len(rows), z.shape[1]))
+    for b, g in enumerate(per_phase):
+        lam, V = np.linalg.eigh(g["Sigma"])
+        W = V / np.sqrt(np.maximum(lam, max(float(lam.max()), 1e-12) / cond_max))
+        m = step_phase[rows] == b
+        U[m] = (z[rows[m]] - g["mu"]) @ W
+    return U
+
+
+def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_max, seed=0, step_phase=None):
     """Latents of each subtask whitened by its good-demo Gaussian, on their top two principal axes.
 
     u = Lambda^-1/2 V^T (z - mu^j) makes N(mu^j, Sigma^j) the unit normal, so |u| = d of
     Eq. 6. The two axes shown are the principal axes of u over ALL demos' steps of the
     subtask (no ground truth used): where the data spread beyond the good demos' Gaussian.
+    gaussians[j][b] is phase b's Gaussian of subtask j (04's --phases); step_phase (sum T_i,) the
+    phase of every step (all 0 when None), so each step is whitened by its own phase's Gaussian.
     """
     plt = pyplot()
     from matplotlib.lines import Line2D
@@ -360,19 +376,19 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
 
     N, k, _ = B.shape
     rng = np.random.default_rng(seed)
+    step_phase = np.zeros(len(z), int) if step_phase is None else np.asarray(step_phase)
     fig, axes = plt.subplots(1, k, figsize=(5.2 * k, 4.8))
     axes = np.atleast_1d(axes)
     for j, ax in enumerate(axes):
-        g = gaussians[j]
-        lam, V = np.linalg.eigh(g["Sigma"])
-        W = V / np.sqrt(np.maximum(lam, max(float(lam.max()), 1e-12) / cond_max))   # whitening, same floor as Eq. 6
+        per_phase = gaussians[j]
+        white = lambda r: whiten_by_phase(z, r, per_phase, step_phase, cond_max)  # noqa: E731
         rows = {lab: [np.r_[subtask_rows(starts, B, i, j)] for i in range(N) if gt_good[i, j] == lab]
                 for lab in (1, -1, 0)}
         rows = {lab: np.concatenate(r) if r else np.zeros(0, int) for lab, r in rows.items()}
         allrows = np.concatenate(list(rows.values()))
         if not len(allrows):
             continue
-        U = (z[allrows] - g["mu"]) @ W
+        U = white(allrows)
         P = np.linalg.svd(U - U.mean(0), full_matrices=False)[2][:2].T               # top two principal axes
         for lab, cap, alpha, size in ((0, 2000, 0.45, 5), (-1, 1500, 0.45, 5), (1, 4000, 0.3, 4)):  # good on top
             r = rows[lab]
@@ -380,7 +396,7 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
                 continue
             if len(r) > cap:
                 r = rng.choice(r, cap, replace=False)
-            Q = ((z[r] - g["mu"]) @ W) @ P
+            Q = white(r) @ P
             ax.scatter(Q[:, 0], Q[:, 1], s=size, alpha=alpha, c=GT_COLOR[lab], rasterized=True, linewidths=0)
         t = np.linspace(0, 2 * np.pi, 200)
         for rad in (1, 2, 3):
@@ -391,7 +407,9 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"subtask '{subtask_names[j]}' (Gaussian from {g['n']} steps of w = 1 demos)", fontsize=10)
+        n_steps = sum(g["n"] for g in per_phase)
+        what = "Gaussian" if len(per_phase) == 1 else f"{len(per_phase)} phase Gaussians"
+        ax.set_title(f"subtask '{subtask_names[j]}' ({what} from {n_steps} steps of w = 1 demos)", fontsize=10)
         ax.set_xlabel("whitened principal axis 1 (symlog)")
         ax.set_ylabel("whitened principal axis 2 (symlog)")
         handles = [Line2D([], [], ls="", marker="o", color=GT_COLOR[lab], label=f"steps of {GT_LABEL[lab]} subtasks")
@@ -400,7 +418,9 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
                     Line2D([], [], color="k", label="1 sigma of N(mu^j, Sigma^j)"),
                     Line2D([], [], color="k", ls=":", label="2, 3 sigma")]
         ax.legend(handles=handles, fontsize=7, loc="best")
-    fig.suptitle("BED latents z of each subtask, whitened by its good-demo Gaussian (Eq. 5): "
+    by = ("its good-demo Gaussian (Eq. 5)" if all(len(g) == 1 for g in gaussians)
+          else "the good-demo Gaussian of its phase (Eq. 5, 04's --phases)")
+    fig.suptitle(f"BED latents z of each subtask, each step whitened by {by}: "
                  "distance from the centre is the Mahalanobis d of Eq. 6", fontsize=11)
     fig.tight_layout()
     save_figure(fig, path)

@@ -6,7 +6,7 @@ from scipy.stats import mannwhitneyu
 
 from gib.io import UserError, load_demos, save_npz
 
-MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "method", "rho", "scores", "step_weight"]
+MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "method", "rho", "scores", "scoring", "step_weight"]
 
 
 @pytest.fixture
@@ -95,7 +95,8 @@ def test_planted_outlier_segments_rank_first(score, pipeline):
 
 
 def test_scores_are_mean_d_and_step_weight_is_beta(score, pipeline):
-    _, m = run(score, pipeline, "gib", rho=3)
+    _, m = run(score, pipeline, "gib", 3, "--scoring", "paper")
+    assert str(m["scoring"]) == "paper: phases 1, fit sample, aggregate mean"
     B = np.load(pipeline["seg"])["bounds"]
     ends = m["episode_ends"]
     starts = ends - B[:, -1, 1]
@@ -165,6 +166,7 @@ def test_every_method_mask_has_same_keys_and_shapes(score, pipeline, method):
     assert m["beta"].dtype == np.int8 and m["step_weight"].dtype == np.float32 and m["d"].dtype == np.float32
     assert m["step_weight"].shape == m["d"].shape == (int(m["episode_ends"][-1]),)
     assert str(m["method"]) == method and int(m["rho"]) == 3
+    assert str(m["scoring"]) == ("paper: phases 1, fit sample, aggregate mean" if method == "gib" else "")
     assert np.isnan(m["scores"][N - 1, 2])                       # absent subtask: NaN for every method
     assert np.isnan(m["d"]).all() == (method != "gib")
     assert (pipeline["tmp"] / f"detect_{method}.json").exists()
@@ -329,6 +331,10 @@ def test_rho_auto_and_put_back_through_main(score, pipeline):
     B = seg["bounds"]
     present = B[:, :, 1] > B[:, :, 0]
     expect, _ = score.label_free_rho(bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6)
+    res_r, m_r = run(score, pipeline, "gib", "auto", "--scoring", "robust")
+    expect_r, _ = score.label_free_rho(bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6,
+                                       aggregate="p90", phases=4, fit="mcd", seed=0)
+    assert int(m_r["rho"]) == expect_r and res_r["metrics"]["scoring"] == "robust: phases 4, fit mcd, aggregate p90"
     assert 0 < x_rho == expect and int((m["beta"] == 0).sum()) == expect
     assert json.loads((pipeline["tmp"] / "detect_gib.json").read_text())["rho"] == expect
     D = load_demos(pipeline["h5"])
@@ -390,3 +396,153 @@ def test_label_free_rho_matches_an_independent_computation(score):
     np.testing.assert_allclose(tol, expect_tol, rtol=1e-9)
     assert n_oos != n_in          # the planted kept demo hides in-sample: the test tells the two apart
     assert rho == n_oos == 6
+
+
+# ---------------------------------------------------------------- --scoring robust (not the paper)
+def test_scoring_presets_and_overrides(score):
+    p = score.build_parser()
+    a = p.parse_args(["--rho", "1"])
+    assert score.resolve_scoring(a) == "paper: phases 1, fit sample, aggregate mean"     # the default
+    assert (a.phases, a.fit, a.aggregate) == (1, "sample", "mean")
+    a = p.parse_args(["--rho", "1", "--scoring", "robust"])
+    assert score.resolve_scoring(a) == "robust: phases 4, fit mcd, aggregate p90"
+    assert (a.phases, a.fit, a.aggregate) == (4, "mcd", "p90")
+    a = p.parse_args(["--rho", "1", "--scoring", "paper", "--phases", "3"])
+    assert score.resolve_scoring(a) == "custom: phases 3, fit sample, aggregate mean"
+
+
+def test_phase_index_splits_a_subtask_in_equal_shares(score):
+    assert score.phase_index(8, 4).tolist() == [0, 0, 1, 1, 2, 2, 3, 3]
+    assert score.phase_index(5, 2).tolist() == [0, 0, 0, 1, 1]
+    assert score.phase_index(3, 4).tolist() == [0, 1, 2]          # shorter than the phases: no phase 3
+    assert score.phase_index(6, 1).tolist() == [0] * 6
+
+
+def test_phase_gaussians_match_numpy_and_scipy(score, pipeline):
+    """--phases 2: each step's d is Eq. 6 to the Gaussian (np.cov) of the w = 1 steps of ITS phase."""
+    _, m = run(score, pipeline, "gib", 3, "--scoring", "paper", "--phases", "2")
+    z = np.load(pipeline["bed"])["z"].astype(np.float64)
+    w1 = np.load(pipeline["bed"])["w_binary"] == 1
+    B = np.load(pipeline["seg"])["bounds"]
+    starts = np.r_[0, m["episode_ends"][:-1]]
+    j = 1
+    rows = [starts[i] + np.arange(B[i, j, 0], B[i, j, 1]) for i in range(len(B))]
+    half = [(r[:(len(r) + 1) // 2], r[(len(r) + 1) // 2:]) for r in rows]   # phase 0: steps t < T/2
+    for b in (0, 1):
+        X = z[np.concatenate([h[b] for h, w in zip(half, w1) if w])]
+        VI = np.linalg.inv(np.cov(X.T))
+        for i in (0, len(B) - 2):                                 # a w = 1 and a w = 0 demo
+            t = half[i][b][1]
+            assert m["d"][t] == pytest.approx(scipy_mahalanobis(z[t], X.mean(0), VI), rel=1e-4)
+
+
+def test_mcd_fit_matches_sklearn(score, pipeline):
+    """--fit mcd: mu and Sigma are scikit-learn's MinCovDet (random_state = --seed) of the w = 1 steps."""
+    from sklearn.covariance import MinCovDet
+
+    _, m = run(score, pipeline, "gib", 3, "--scoring", "paper", "--fit", "mcd")
+    z = np.load(pipeline["bed"])["z"].astype(np.float64)
+    w1 = np.load(pipeline["bed"])["w_binary"] == 1
+    B = np.load(pipeline["seg"])["bounds"]
+    starts = np.r_[0, m["episode_ends"][:-1]]
+    rows = [starts[i] + np.arange(B[i, 0, 0], B[i, 0, 1]) for i in range(len(B))]
+    X = z[np.concatenate([r for r, w in zip(rows, w1) if w])]
+    assert len(X) > 2 * z.shape[1]                                # enough steps: MCD, no fallback
+    mcd = MinCovDet(random_state=0).fit(X)
+    t = rows[-2][3]
+    expect = scipy_mahalanobis(z[t], mcd.location_, np.linalg.inv(mcd.covariance_))
+    assert m["d"][t] == pytest.approx(expect, rel=1e-3)
+    sample = scipy_mahalanobis(z[t], X.mean(0), np.linalg.inv(np.cov(X.T)))
+    assert abs(expect - sample) > 1e-3 * sample                    # the robust fit is not the sample fit
+
+
+def test_phases_find_a_subtask_that_stalls_half_way(score):
+    """The case --phases exists for (a partial close): good subtasks move along a path from A to C; a bad
+    one moves from A only to the midpoint and stays there. Every state it visits lies on the good path,
+    near the centre of the one Gaussian of the paper's scoring, so there it ranks low; with 4 phase
+    Gaussians its second half sits where good subtasks never are at that phase of the subtask."""
+    rng = np.random.default_rng(0)
+    N, T, D = 12, 40, 3
+    path = np.linspace(0, 1, T)[:, None] * np.array([4.0, 2.0, 0.0])
+    z = np.concatenate([path + rng.normal(0, 0.15, (T, D)) for _ in range(N)])
+    bad = 11
+    stalled = np.minimum(np.linspace(0, 1, T), 0.5)[:, None] * np.array([4.0, 2.0, 0.0])
+    z[bad * T:(bad + 1) * T] = stalled + rng.normal(0, 0.15, (T, D))
+    starts = np.arange(N) * T
+    B = np.tile(np.array([[0, T]]), (N, 1, 1))
+    w_binary = np.array([1] * 8 + [0] * 4)
+    _, paper, _ = score.gib_scores(z, B, w_binary, starts, 1e6)
+    _, phased, _ = score.gib_scores(z, B, w_binary, starts, 1e6, phases=4)
+    assert np.argsort(-paper[:, 0]).tolist().index(bad) >= 3     # the paper: not among the top 3
+    assert int(np.argmax(phased[:, 0])) == bad                     # phases: ranked first
+
+
+def test_label_free_rho_with_mcd_uses_the_w1_demos_own_scores(score):
+    """fit = mcd: the tolerance is median + 3 MAD of the w = 1 demos' own (in-sample) scores."""
+    rng = np.random.default_rng(1)
+    N, T, D = 14, 20, 2
+    w_binary = np.array([1] * 10 + [0] * 4)
+    z = rng.normal(size=(N * T, D))
+    z[12 * T:] += 6.0                                            # two w = 0 demos far off
+    starts = np.arange(N) * T
+    B = np.tile(np.array([[0, 10], [10, 20]]), (N, 1, 1))
+    present = np.ones((N, 2), bool)
+    _, s, _ = score.gib_scores(z, B, w_binary, starts, 1e6, fit="mcd")
+    rho, tol = score.label_free_rho(z, B, w_binary, starts, present, 1e6, fit="mcd")
+    for j in range(2):
+        v = s[:10, j]
+        assert tol[j] == pytest.approx(np.median(v) + 3 * 1.4826 * np.median(np.abs(v - np.median(v))))
+    assert rho == int((s > tol).sum()) and rho >= 4                 # the far demos' 4 subtasks at least
+
+
+def test_phases_must_be_positive(score, pipeline):
+    with pytest.raises(UserError, match=r"--phases 0 must be in \[1, inf\)"):
+        run(score, pipeline, "gib", 3, "--phases", "0")
+
+
+def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipeline):
+    """figures/latent_pca.png's coordinates: |u| of a step equals its Eq. 6 d under --scoring robust
+    (each step whitened by its phase's MinCovDet Gaussian); 04 writes the three gib figures."""
+    from gib.figures import whiten_by_phase
+
+    figs = pipeline["tmp"] / "figs"
+    out = pipeline["tmp"] / "mask_gib.npz"
+    score.main(score.build_parser().parse_args(
+        ["--method", "gib", "--rho", "3", "--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]),
+         "--segments", str(pipeline["seg"]), "--out", str(out), "--figures", str(figs), "--scoring", "robust"]))
+    assert (figs / "scores_ranked.png").stat().st_size > 0 and (figs / "latent_pca.png").stat().st_size > 0
+    assert list(figs.glob("mahalanobis_*.png"))
+    m = np.load(out)
+    z = np.load(pipeline["bed"])["z"].astype(np.float64)
+    w_binary = np.load(pipeline["bed"])["w_binary"]
+    B = np.load(pipeline["seg"])["bounds"]
+    starts = np.r_[0, m["episode_ends"][:-1]]
+    _, _, gaussians = score.gib_scores(z, B, w_binary, starts, 1e6, "p90", 4, "mcd", 0)
+    step_phase = np.zeros(len(z), int)
+    for i in range(len(B)):
+        for j in range(3):
+            step_phase[starts[i] + B[i, j, 0]:starts[i] + B[i, j, 1]] = score.phase_index(B[i, j, 1] - B[i, j, 0], 4)
+    rows = np.concatenate([starts[i] + np.arange(B[i, 1, 0], B[i, 1, 1]) for i in range(len(B))])
+    U = whiten_by_phase(z, rows, gaussians[1], step_phase, 1e6)
+    np.testing.assert_allclose(np.linalg.norm(U, axis=1), m["d"][rows], rtol=1e-4)
+
+
+def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
+    """make's 04 calls pass --scoring: robust for CONFIG=crowd, the paper's for the expert-rich default
+    (a dry run, nothing is built)."""
+    import shutil
+    import subprocess
+
+    from conftest import ROOT
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    for config, target, want in (("crowd", "crowd/data/mask_gib.npz", "robust"),
+                                 ("expert-rich", "data/mask_gib.npz", "paper")):
+        out = subprocess.run(["make", "-n", "-B", "-C", str(ROOT), f"CONFIG={config}", target],
+                             capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        line = [x for x in out.stdout.splitlines() if "04_score.py --method gib" in x]
+        assert len(line) == 1, out.stdout
+        args = line[0].split()
+        assert args[args.index("--scoring") + 1] == want, line[0]
