@@ -41,7 +41,8 @@ Writes: data/mask_<method>.npz  demo_names (N,) str, scores (N,k) float32 (highe
                                 NaN where absent), beta (N,k) int8, step_weight (sum T_i,) float32,
                                 episode_ends (N,) int64, d (sum T_i,) float32 (per-step
                                 Mahalanobis; NaN for methods other than gib), rho (int), method (str),
-                                scoring (str: gib's --scoring with its phases, fit and aggregate; "" otherwise)
+                                scoring (str: gib's --scoring with its phases, fit and aggregate, which
+                                also sets rho under --rho auto; "" for another method with a fixed rho)
         data/detect_<method>.json  detection metrics where the HDF5 has ground truth
         figures/scores_ranked.png, figures/latent_pca.png, figures/mahalanobis_<demo>.png (gib)
 
@@ -108,7 +109,10 @@ def robust_gaussian_of_good_steps(X: np.ndarray, cond_max: float, seed: int = 0)
         # FastMCD's C-steps on latents with near-constant units: harmless numerical notes
         warnings.filterwarnings("ignore", message="Determinant has increased")
         warnings.filterwarnings("ignore", message="The covariance matrix associated to your dataset is not full rank")
-        mcd = MinCovDet(random_state=seed).fit(X)
+        try:
+            mcd = MinCovDet(random_state=seed).fit(X)
+        except ValueError:  # over half the steps identical (a robot standing still): no spread to fit
+            return (*gaussian_of_good_steps(X, cond_max), "mcd: degenerate support, sample fit")
     Sigma = mcd.covariance_
     Sigma_inv, n_floored = floored_inverse(Sigma, cond_max)
     return mcd.location_, Sigma, Sigma_inv, n_floored, ""
@@ -123,6 +127,16 @@ def mahalanobis(z: np.ndarray, mu: np.ndarray, Sigma_inv: np.ndarray) -> np.ndar
 def phase_index(T: int, phases: int) -> np.ndarray:
     """(T,) the phase b = floor(phases * t / T) of each step t of a T-step subtask (--phases)."""
     return np.minimum(np.arange(T) * phases // max(T, 1), phases - 1)
+
+
+def step_phases(B, starts, phases) -> np.ndarray:
+    """(sum T_i,) the phase of every step within its subtask (phase_index), all demos in order."""
+    N, k, _ = B.shape
+    out = np.zeros(int(starts[-1] + B[-1, -1, 1]), int)
+    for i in range(N):
+        for j in range(k):
+            out[subtask_rows(starts, B, i, j)] = phase_index(int(B[i, j, 1] - B[i, j, 0]), phases)
+    return out
 
 
 def fit_gaussian(X, cond_max, fit="sample", seed=0):
@@ -239,11 +253,12 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
     count only: Eq. 2 then removes the rho highest-scoring subtasks. Returns (rho, tolerance per subtask).
     With fit="mcd" the w = 1 demos' own scores stand in for the leave-one-out ones: MinCovDet is
     fitted on the most concentrated half of the steps, so an outlying demo does not vouch for itself
-    anyway, and one MCD fit per left-out demo would cost N times as much. scored: gib_scores' result
-    on the same arguments, if already computed.
+    anyway, and one MCD fit per left-out demo would cost N times as much. A subtask where any phase
+    fell back to the sample fit (too few steps for MCD) gets leave-one-out scores, as with
+    fit="sample". scored: gib_scores' result on the same arguments, if already computed.
     """
     N, k, _ = B.shape
-    d, scores, _ = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
+    d, scores, gaussians = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
     out_of_sample = scores.copy()
     tol = np.full(k, np.inf)
     for j in range(k):
@@ -251,7 +266,7 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
         kept = [i for i in range(N) if w_binary[i] == 1 and len(rows[i])]
         if len(kept) < 3:
             continue  # too few kept demos to estimate a tolerance: no subtask j counts toward rho
-        if fit == "mcd":
+        if fit == "mcd" and not any("sample fit" in g["note"] for g in gaussians[j]):
             loo = scores[kept, j]
         else:
             phase = [phase_index(len(r), phases) for r in rows]
@@ -492,7 +507,9 @@ def summarize_detection(folder: Path) -> str:
         r = runs[m]
         per = r.get("recall_per_error_kind", {})
         rho = str(r["rho"]) if m in RHO_METHODS else "–"  # the other masks do not use rho
-        label = METHOD_LABELS.get(m, m) + (f" [{r['scoring']}]" if r.get("scoring") else "")
+        label = METHOD_LABELS.get(m, m)
+        if m == "gib" and r.get("scoring") and not r["scoring"].startswith("paper"):
+            label = f"GiB [{r['scoring']}]"  # not the paper's Eq. 4-6 scoring
         cells = [label, rho, f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
                  str(r["n_removed"])] + [f"{per[k]['removed']}/{per[k]['total']}" if k in per else "–" for k in kinds]
         lines.append("| " + " | ".join(cells) + " |")
@@ -621,22 +638,18 @@ def save_figures(fig_dir: Path, x: Inputs, m: dict, args, metrics):
     from gib.figures import pick_plot_demos, plot_latent_pca, plot_mahalanobis_demo, plot_scores_ranked
 
     scores, beta = m["scores"], m["beta"]
+    score_label = {"mean": "mean Mahalanobis d", "p90": "90th percentile of Mahalanobis d",
+                   "sum": "sum of d / median good length"}[args.aggregate]
     plot_scores_ranked(fig_dir / "scores_ranked.png", scores, beta, x.present, x.gt_good, x.subtask_names,
-                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring})",
-                       {"mean": "mean Mahalanobis d", "p90": "90th percentile of Mahalanobis d",
-                        "sum": "sum of d / median good length"}[args.aggregate])
-    step_phase = np.zeros(len(x.z), int)
-    for i in range(len(x.names)):
-        for j in range(len(x.subtask_names)):
-            r = subtask_rows(x.starts, x.B, i, j)
-            step_phase[r] = phase_index(len(np.r_[r]), args.phases)
+                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring})", score_label)
     plot_latent_pca(fig_dir / "latent_pca.png", x.z, x.B, x.starts, x.gt_good, m["gaussians"], x.subtask_names,
-                    args.cond_max, step_phase=step_phase)
+                    args.cond_max, step_phase=step_phases(x.B, x.starts, args.phases))
     ranked = np.sort(scores[x.present])[::-1]
     cut = float((ranked[args.rho - 1] + ranked[args.rho]) / 2) if 0 < args.rho < len(ranked) else None
     for i in pick_plot_demos(args.plot_demos, x.names, scores, x.gt_good, x.operators):
         plot_mahalanobis_demo(fig_dir / f"mahalanobis_{x.names[i]}.png", x.names[i], i, m["d"], x.B, x.starts,
-                              scores, beta, x.gt_good, x.gt_errors, x.subtask_names, x.operators[i], cut)
+                              scores, beta, x.gt_good, x.gt_errors, x.subtask_names, x.operators[i], cut,
+                              score_label=score_label)
     print(f"wrote figures in {fig_dir}/: scores_ranked.png, latent_pca.png, mahalanobis_<demo>.png")
 
 
@@ -675,7 +688,8 @@ def main(args):
     x = load_inputs(args)
     N, k = x.present.shape
     n_present = int(x.present.sum())
-    if args.rho == "auto":  # the same rule for every method, so masks of one data set share their rho
+    rho_was_auto = args.rho == "auto"
+    if rho_was_auto:  # the same rule for every method, so masks of one data set share their rho
         args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
                                        aggregate=args.aggregate, phases=args.phases, fit=args.fit, seed=args.seed,
                                        scored=gib_scored(x, args))
@@ -683,6 +697,8 @@ def main(args):
         print(f"--rho auto ({args.scoring_label}): rho = {args.rho} (present subtasks whose out-of-sample score "
               f"is above their tolerance, median + 3 MAD of the {own} scores of the w = 1 demos: " + ", ".join(
                   f"{n} {t:.2f}" for n, t in zip(x.subtask_names, tol)) + ")")
+    # the scoring this mask depends on: GiB's own, or, for another method, the one that set --rho auto
+    scoring = args.scoring_label if args.method == "gib" or rho_was_auto else ""
     if args.rho > n_present:
         raise UserError(f"--rho {args.rho} exceeds the {n_present} subtasks present "
                         f"({N} demos x {k} subtasks, {N * k - n_present} absent)")
@@ -702,7 +718,7 @@ def main(args):
     if x.has_gt:
         metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
         metrics.update(method=name, data=str(args.data), segments=str(args.segments), mask=out.name,
-                       beta_sha256=beta_digest(beta), scoring=args.scoring_label if args.method == "gib" else None)
+                       beta_sha256=beta_digest(beta), scoring=scoring or None)
         print_metrics(name, metrics)
     else:
         print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")
@@ -711,7 +727,7 @@ def main(args):
 
     save_npz(out, nan_ok=("scores", "d"), demo_names=np.array(x.names, dtype=str), scores=scores, beta=beta, step_weight=step_weight,
              episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho), method=np.array(name),
-             scoring=np.array(args.scoring_label if args.method == "gib" else ""))
+             scoring=np.array(scoring))
     if metrics is not None:
         save_json(detect_out, metrics)
     print(f"wrote {out}" + (f" and {detect_out}" if metrics is not None else ""))

@@ -51,6 +51,7 @@ FIG := $(P)figures
 # SCORING: 04's GiB scoring. The crowd (good demos scarce, BED keeps demos with errors) uses
 # --scoring robust (phase Gaussians, MinCovDet, p90); the expert-rich set the paper's Eq. 4-6.
 # Each chosen on held-out collections of its config (README "Scoring").
+# The masks do not depend on SCORING as a file: after changing it, rebuild them with make -B.
 SCORING ?= $(if $(filter crowd,$(CONFIG)),robust,paper)
 
 # ---- the pipeline ---------------------------------------------------------
@@ -173,7 +174,7 @@ $(4)/data/bed.npz: $(4)/data/demos.hdf5 02_bed.py gib/nets.py
 $(4)/data/segments.npz: $(4)/data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $$< --out $$@ --source heuristic --figure ""
 $(4)/data/mask_%.npz: $(4)/data/bed.npz $(4)/data/segments.npz 04_score.py
-	$(PY) 04_score.py --method $$* --rho $(RHO) --scoring robust --data $(4)/data/demos.hdf5 \
+	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(4)/data/demos.hdf5 \
 	    --bed $(4)/data/bed.npz --segments $(4)/data/segments.npz --figures "" --out $$@
 $(4)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(4)/results/eval_$(m)_s$(s).json))
 	$(PY) 06_eval.py --summarize $(4)/results --reference oracle_subtask --figure $(4)/success.png

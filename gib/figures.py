@@ -426,7 +426,8 @@ def plot_latent_pca(path, z, B, starts, gt_good, gaussians, subtask_names, cond_
     save_figure(fig, path)
 
 
-def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt_errors, subtask_names, operator, cut):
+def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt_errors, subtask_names, operator, cut,
+                          score_label="mean Mahalanobis d"):
     plt = pyplot()
 
     k = B.shape[1]
@@ -448,7 +449,7 @@ def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt
         if s > 0:
             ax.axvline(s, color="tab:red", ls="--", lw=1.2)
     ax.plot(np.arange(T), di, color="tab:blue", lw=1.2, label="d(z_t, mu^j, Sigma^j), Eq. 6")
-    ax.plot([], [], "k:", label="subtask score (mean d)")
+    ax.plot([], [], "k:", label=f"subtask score ({score_label})")
     if cut is not None:
         ax.axhline(cut, color="0.35", ls="-.", lw=1, label="rho cut: scores above it get beta = 0")
     ax.plot([], [], color="tab:red", ls="--", label="subtask boundary")

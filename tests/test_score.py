@@ -336,6 +336,8 @@ def test_rho_auto_and_put_back_through_main(score, pipeline):
                                        aggregate="p90", phases=4, fit="mcd", seed=0)
     assert int(m_r["rho"]) == expect_r and res_r["metrics"]["scoring"] == "robust: phases 4, fit mcd, aggregate p90"
     assert 0 < x_rho == expect and int((m["beta"] == 0).sum()) == expect
+    _, lm = run(score, pipeline, "lof", "auto")        # LOF's rho came from GiB's scoring: the mask says which
+    assert int(lm["rho"]) == expect and str(lm["scoring"]) == "paper: phases 1, fit sample, aggregate mean"
     assert json.loads((pipeline["tmp"] / "detect_gib.json").read_text())["rho"] == expect
     D = load_demos(pipeline["h5"])
     errs = [d["gt_errors"] for d in D["demos"]]
@@ -503,13 +505,23 @@ def test_phases_must_be_positive(score, pipeline):
 def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipeline):
     """figures/latent_pca.png's coordinates: |u| of a step equals its Eq. 6 d under --scoring robust
     (each step whitened by its phase's MinCovDet Gaussian); 04 writes the three gib figures."""
+    import gib.figures
     from gib.figures import whiten_by_phase
 
+    seen = {}
+    real = gib.figures.plot_latent_pca
+
+    def spy(*a, **kw):
+        seen.update(kw)
+        return real(*a, **kw)
+
+    gib.figures.plot_latent_pca = spy
     figs = pipeline["tmp"] / "figs"
     out = pipeline["tmp"] / "mask_gib.npz"
     score.main(score.build_parser().parse_args(
         ["--method", "gib", "--rho", "3", "--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]),
          "--segments", str(pipeline["seg"]), "--out", str(out), "--figures", str(figs), "--scoring", "robust"]))
+    gib.figures.plot_latent_pca = real
     assert (figs / "scores_ranked.png").stat().st_size > 0 and (figs / "latent_pca.png").stat().st_size > 0
     assert list(figs.glob("mahalanobis_*.png"))
     m = np.load(out)
@@ -522,6 +534,7 @@ def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipel
     for i in range(len(B)):
         for j in range(3):
             step_phase[starts[i] + B[i, j, 0]:starts[i] + B[i, j, 1]] = score.phase_index(B[i, j, 1] - B[i, j, 0], 4)
+    np.testing.assert_array_equal(seen["step_phase"], step_phase)   # what 04 hands the figure
     rows = np.concatenate([starts[i] + np.arange(B[i, 1, 0], B[i, 1, 1]) for i in range(len(B))])
     U = whiten_by_phase(z, rows, gaussians[1], step_phase, 1e6)
     np.testing.assert_allclose(np.linalg.norm(U, axis=1), m["d"][rows], rtol=1e-4)
@@ -546,3 +559,56 @@ def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
         assert len(line) == 1, out.stdout
         args = line[0].split()
         assert args[args.index("--scoring") + 1] == want, line[0]
+
+
+def test_label_free_rho_per_phase_leave_one_out_matches_an_independent_computation(score):
+    """--phases 2, sample fit: each w = 1 demo's step d comes from the Gaussian of its phase fitted
+    without it (np.cov, scipy); its score is the mean; tolerance median + 3 MAD; rho the count above."""
+    rng = np.random.default_rng(3)
+    N, T, D = 12, 8, 2
+    w_binary = np.array([1] * 9 + [0] * 3)
+    z = rng.normal(size=(N * T, D))
+    z[9 * T + 4:10 * T] += 5.0                   # a w = 0 demo off in the second half only
+    z[2 * T + 6:3 * T] += 3.0                    # a kept demo off at its end
+    starts = np.arange(N) * T
+    B = np.tile(np.array([[0, T]]), (N, 1, 1))
+    present = np.ones((N, 1), bool)
+    rho, tol = score.label_free_rho(z, B, w_binary, starts, present, 1e6, phases=2)
+    half = lambda i, b: starts[i] + np.arange(b * T // 2, (b + 1) * T // 2)   # noqa: E731
+    kept = list(range(9))
+
+    def d_of(i, fit_demos):
+        out = []
+        for b in (0, 1):
+            X = z[np.concatenate([half(m, b) for m in fit_demos])]
+            VI = np.linalg.inv(np.cov(X.T))
+            out += [scipy_mahalanobis(v, X.mean(0), VI) for v in z[half(i, b)]]
+        return np.mean(out)
+
+    loo = np.array([d_of(i, [m for m in kept if m != i]) for i in kept])
+    med = np.median(loo)
+    t = med + 3 * 1.4826 * np.median(np.abs(loo - med))
+    assert tol[0] == pytest.approx(t, rel=1e-9)
+    oos = np.r_[loo, [d_of(i, kept) for i in range(9, N)]]
+    assert rho == int((oos > t).sum()) >= 1
+
+
+def test_mcd_falls_back_to_the_sample_fit_where_it_cannot_run(score):
+    """MinCovDet needs more than 2 d steps and some spread in over half of them; otherwise Eq. 5's
+    sample fit, with a note. Then --rho auto uses leave-one-out scores as for the sample fit."""
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(200, 3))
+    X[:120] = X[0]                                            # a robot standing still: 120 identical steps
+    mu, Sigma, _, _, note = score.robust_gaussian_of_good_steps(X, 1e6)
+    assert "sample fit" in note and np.allclose(mu, X.mean(0)) and np.allclose(Sigma, np.cov(X.T))
+    _, _, _, _, note = score.robust_gaussian_of_good_steps(X[:6], 1e6)
+    assert note == "mcd: too few steps, sample fit"
+    N, T = 6, 4                                               # 4 kept demos x 2 steps in 4 dims: 8 <= 2 d
+    z = rng.normal(size=(N * T, 4))
+    z[5 * T:] += 4.0
+    starts, B = np.arange(N) * T, np.tile(np.array([[0, 2], [2, 4]]), (N, 1, 1))
+    w_binary, present = np.array([1] * 4 + [0] * 2), np.ones((N, 2), bool)
+    _, _, g = score.gib_scores(z, B, w_binary, starts, 1e6, fit="mcd")
+    assert all("sample fit" in p["note"] for per in g for p in per)
+    assert (score.label_free_rho(z, B, w_binary, starts, present, 1e6, fit="mcd")[1]
+            == pytest.approx(score.label_free_rho(z, B, w_binary, starts, present, 1e6)[1]))

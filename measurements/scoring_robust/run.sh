@@ -1,8 +1,8 @@
 #!/bin/bash
-# 04's GiB scoring, the paper's (--scoring paper) against the robust default (--scoring robust: 4 phase
+# 04's GiB scoring, the paper's (--scoring paper, 04's default) against --scoring robust (4 phase
 # Gaussians per subtask, MinCovDet fit, p90 of d), on collection folders that hold demos.hdf5, bed.npz
-# and reclose/segments.npz (measurements/close_rule/run.sh writes them: crowd_s0, crowd_s101..103,
-# expert-rich_s0). For each scoring: GiB at the label-free rho, then LOF and DemInf at that same rho,
+# and reclose/segments.npz (measurements/close_rule/run.sh writes such folders, crowd_s101 etc.;
+# the tables here were made in folders named c101 ... er0, which table.py names "crowd 101" ...). For each scoring: GiB at the label-free rho, then LOF and DemInf at that same rho,
 # BED and the ground-truth mask, and 04 --summarize's detection table. Labels measure only.
 # Usage (repository root): bash measurements/scoring_robust/run.sh DIR...   (~6 min per folder on 2 cores)
 set -e

@@ -14,7 +14,7 @@ KINDS = ["dropped", "hesitation", "missed_grasp", "partial_close", "placed_outsi
 def label(D):
     """Folder name -> collection: c101 -> crowd 101, er0 -> expert-rich 0 (other names as they are)."""
     n = Path(D).name
-    for short, long in (("er", "expert-rich "), ("c", "crowd ")):
+    for short, long in (("expert-rich_s", "expert-rich "), ("crowd_s", "crowd "), ("er", "expert-rich "), ("c", "crowd ")):
         if n.startswith(short) and n[len(short):].isdigit():
             return long + n[len(short):]
     return n
@@ -78,3 +78,28 @@ for cfg in ("crowd", "expert-rich"):
             sums.append(f"| {cfg} {', '.join(label(D).split()[-1] for D in folders)} | {name} (at {sc}'s ρ) | "
                         + " | ".join(f"{v[0]}/{v[1]}" for v in tot.values()) + f" | {a}/{b} |")
 print("\nSummed over the held-out collections:\n\n" + "\n".join(sums))
+
+
+def ranks(D, sc):
+    """GiB's recall at rho = #bad (a label: for diagnosis only) and the ranks of the partial closes."""
+    s = np.load(Path(D) / f"scoring_{sc}" / "mask_gib.npz")["scores"].astype(float)
+    demos = load_demos(f"{D}/demos.hdf5")["demos"]
+    gt = np.stack([np.asarray(d["gt_subtask_good"]) for d in demos]).reshape(-1)
+    pc = np.array([[e == "partial_close" for e in d["gt_errors"]] for d in demos]).reshape(-1)
+    present = np.isfinite(s.reshape(-1))
+    flat = np.flatnonzero(present)
+    order = flat[np.argsort(-s.reshape(-1)[flat], kind="stable")]
+    rank = {int(o): r + 1 for r, o in enumerate(order)}
+    n_bad = int(((gt == 0) & present).sum())
+    rec, pcs = recall_at(D, sc, n_bad)
+    return n_bad, rec, pcs, sorted(rank[int(o)] for o in np.flatnonzero(pc & (gt == 0) & present))
+
+
+lines = ["| collection | GiB scoring | #bad | GiB recall at ρ = #bad (partial closes) | ranks of the partial closes |",
+         "|---|---|---|---|---|"]
+for D in sys.argv[1:]:
+    for sc in ("paper", "robust"):
+        n_bad, rec, pcs, r = ranks(D, sc)
+        lines.append(f"| {label(D)} | {sc} | {n_bad} | {rec:.3f} ({pcs}) | {', '.join(map(str, r))} |")
+print("\nDiagnosis with a label (ρ = the number of bad subtasks; the ranks count from 1 among the present "
+      "subtasks):\n\n" + "\n".join(lines))
