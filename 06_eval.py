@@ -414,7 +414,9 @@ def summarize(args):
             + "\n\n" + table_markdown(agg, names, ref, extra))
     with atomic_path(table_path) as tmp:
         tmp.write_text(text)
-    plot_success(agg, names, args.figure, eps, {m: method_label(m) for m in agg}, paired_difference, ref)
+    labels = {m: method_label(m) + (f"\n(GiB / LOF / DemInf remove {extra[m]})" if extra.get(m) else "")
+              for m in agg}   # the harm study: what each detector removes of the kind put back
+    plot_success(agg, names, args.figure, eps, labels, paired_difference, ref)
     print(text, end="")
     print(f"wrote {table_path} and {args.figure}")
 

@@ -12,6 +12,8 @@ beta, rho) even where the code names differ (see README "Notation").
 """
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 
 from gib.io import SUBTASK_NAMES, UserError, save_figure, signal_bounds, subtask_rows
@@ -512,12 +514,14 @@ def plot_success(agg, names, path, eps, labels, paired_difference, ref="gib"):
         for xi, a in zip(x, v):  # each seed as a dot
             ax.plot(np.full(len(a), xi), a, "k.", ms=3)
     ax.set_xticks(np.arange(len(methods)))
-    ax.set_xticklabels([f"{labels.get(m, m)}\n({len(agg[m]['seeds'])} seed{'s' if len(agg[m]['seeds']) > 1 else ''})"
-                        for m in methods], fontsize=8)
+    wrap = lambda t: "\n".join(textwrap.fill(line, 22) for line in t.split("\n"))  # noqa: E731
+    ax.set_xticklabels([wrap(labels.get(m, m)) + f"\n({len(agg[m]['seeds'])} seed{'s' if len(agg[m]['seeds']) > 1 else ''})"
+                        for m in methods], fontsize=7.5)
     ax.set_ylim(0, 1.2)
     ax.set_yticks(np.linspace(0, 1, 6))
-    ax.set_ylabel("success rate (bars: mean ± std over seeds; dots: seeds)")
-    ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)")
+    ax.set_ylabel("success rate\n(bars: mean ± std over seeds; dots: seeds)", fontsize=9)
+    ax.set_title(f"Diffusion Policy success by training-data mask ({'/'.join(map(str, eps))} episodes per seed)",
+                 fontsize=10)
     ax.legend(ncol=len(cols), fontsize=8, loc="upper left")
     ax.grid(axis="y", alpha=0.3)
     if others:
@@ -528,7 +532,7 @@ def plot_success(agg, names, path, eps, labels, paired_difference, ref="gib"):
             ax2.errorbar([d], [y], xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=4)
         ax2.axvline(0, color="k", lw=0.8)
         ax2.set_yticks(range(len(others)))
-        ax2.set_yticklabels([labels.get(m, m) for m in others], fontsize=8)
+        ax2.set_yticklabels([wrap(labels.get(m, m)) for m in others], fontsize=7.5)
         ax2.invert_yaxis()
         ax2.set_xlabel(f"{labels.get(ref, ref)} − method, full task\n(paired, 95% bootstrap CI)")
         ax2.set_title(f"difference (green: {labels.get(ref, ref)} higher, red: lower, grey: no call)", fontsize=9)
