@@ -188,6 +188,7 @@ def main(args):
 
     mask = data["mask"]
     meta = dict(mask_method=str(mask["method"]), rho=int(mask["rho"]), seed=int(args.seed),
+                mask_scoring=str(mask["scoring"]) if "scoring" in mask else "",   # masks of older commits lack it
                 batch_size=int(args.batch_size), lr=float(args.lr), data=str(args.data), mask=str(args.mask),
                 env_args=data["env_args"], subtask_names=list(data["subtask_names"]),
                 collection_seeds=data["collection_seeds"], step_limit=data["step_limit"],

@@ -21,7 +21,7 @@ def segment_rows(demo):
     return seg
 
 
-def write_mask(h5, path, beta_fn, method="test"):
+def write_mask(h5, path, beta_fn, method="test", scoring=""):
     """A mask in the 04_score.py contract, beta from beta_fn(demo) -> (k,)."""
     D = load_demos(h5)
     N = len(D["demos"])
@@ -29,7 +29,8 @@ def write_mask(h5, path, beta_fn, method="test"):
     sw = np.concatenate([b[segment_rows(d)].astype(np.float32) for b, d in zip(beta, D["demos"])])
     ends = np.cumsum([len(d["actions"]) for d in D["demos"]])
     save_npz(path, demo_names=np.array(D["demo_names"]), scores=np.zeros((N, 3)), beta=beta, step_weight=sw,
-             episode_ends=ends, d=np.zeros(len(sw)), rho=np.int64((beta == 0).sum()), method=np.array(method))
+             episode_ends=ends, d=np.zeros(len(sw)), rho=np.int64((beta == 0).sum()), method=np.array(method),
+             scoring=np.array(scoring))
     return sw
 
 
@@ -56,7 +57,8 @@ def test_beta_zero_samples_never_drawn_and_normaliser_fit_on_kept_data(stage, sy
 
     mod = stage("05_train_policy")
     # oracle-like mask: the planted bad subtasks get beta = 0
-    sw = write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.where(d["gt_subtask_good"] == 0, 0, 1))
+    sw = write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.where(d["gt_subtask_good"] == 0, 0, 1),
+                    scoring="robust: phases 4, fit mcd, aggregate p90")
     mod.main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt"))
     pol, meta = load_policy(tmp_path / "p.pt")
     assert meta["n_samples_kept"] == int((sw > 0).sum()) < meta["n_samples_total"] == len(sw)
@@ -73,6 +75,7 @@ def test_beta_zero_samples_never_drawn_and_normaliser_fit_on_kept_data(stage, sy
     hi_all = pol_all.obs_norm.unnormalize(torch.ones(pol.cfg.obs_dim))[1].item()
     assert hi_masked < 0.2 < 0.25 < hi_all, (hi_masked, hi_all)
     assert meta["mask_method"] == "test" and meta["seed"] == 0 and meta["step_limit"] > 0
+    assert meta["mask_scoring"] == "robust: phases 4, fit mcd, aggregate p90" and meta_all["mask_scoring"] == ""
 
 
 def test_training_is_deterministic_for_a_seed(stage, synth_h5, tmp_path):
