@@ -420,15 +420,19 @@ def test_phase_index_splits_a_subtask_in_equal_shares(score):
     assert score.phase_index(6, 1).tolist() == [0] * 6
 
 
-def test_phase_gaussians_match_numpy_and_scipy(score, pipeline):
-    """--phases 2: each step's d is Eq. 6 to the Gaussian (np.cov) of the w = 1 steps of ITS phase."""
-    _, m = run(score, pipeline, "gib", 3, "--scoring", "paper", "--phases", "2")
+def subtask_steps(pipeline, m, j):
+    """The pipeline's latents z, w = 1 flags, bounds, and each demo's rows of subtask j (from mask m)."""
     z = np.load(pipeline["bed"])["z"].astype(np.float64)
     w1 = np.load(pipeline["bed"])["w_binary"] == 1
     B = np.load(pipeline["seg"])["bounds"]
     starts = np.r_[0, m["episode_ends"][:-1]]
-    j = 1
-    rows = [starts[i] + np.arange(B[i, j, 0], B[i, j, 1]) for i in range(len(B))]
+    return z, w1, B, [starts[i] + np.arange(B[i, j, 0], B[i, j, 1]) for i in range(len(B))]
+
+
+def test_phase_gaussians_match_numpy_and_scipy(score, pipeline):
+    """--phases 2: each step's d is Eq. 6 to the Gaussian (np.cov) of the w = 1 steps of ITS phase."""
+    _, m = run(score, pipeline, "gib", 3, "--scoring", "paper", "--phases", "2")
+    z, w1, B, rows = subtask_steps(pipeline, m, j=1)
     half = [(r[:(len(r) + 1) // 2], r[(len(r) + 1) // 2:]) for r in rows]   # phase 0: steps t < T/2
     for b in (0, 1):
         X = z[np.concatenate([h[b] for h, w in zip(half, w1) if w])]
@@ -443,11 +447,7 @@ def test_mcd_fit_matches_sklearn(score, pipeline):
     from sklearn.covariance import MinCovDet
 
     _, m = run(score, pipeline, "gib", 3, "--scoring", "paper", "--fit", "mcd")
-    z = np.load(pipeline["bed"])["z"].astype(np.float64)
-    w1 = np.load(pipeline["bed"])["w_binary"] == 1
-    B = np.load(pipeline["seg"])["bounds"]
-    starts = np.r_[0, m["episode_ends"][:-1]]
-    rows = [starts[i] + np.arange(B[i, 0, 0], B[i, 0, 1]) for i in range(len(B))]
+    z, w1, B, rows = subtask_steps(pipeline, m, j=0)
     X = z[np.concatenate([r for r, w in zip(rows, w1) if w])]
     assert len(X) > 2 * z.shape[1]                                # enough steps: MCD, no fallback
     mcd = MinCovDet(random_state=0).fit(X)
