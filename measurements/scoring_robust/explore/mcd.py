@@ -1,16 +1,14 @@
 """Phases + MinCovDet fit (exploration): robust mu, Sigma per (subtask, phase) from the w=1 steps."""
 import sys, time, numpy as np
-sys.path.insert(0,'.'); sys.path.insert(0,'measurements/scoring_crowd')
+sys.path.insert(0,'.'); sys.path.insert(0,'measurements/scoring_crowd'); sys.path.insert(0,'measurements/scoring_robust/explore')
 import variants as V
 from gib.io import subtask_rows
-from sklearn.metrics import roc_auc_score
+import common as C
 from sklearn.covariance import MinCovDet
 import sc
 def phase_of(T, n): return np.minimum((np.arange(T) * n) // max(T,1), n-1)
 def run(D, n, an, support):
-    class A: pass
-    a=A(); a.data=f"{D}/demos.hdf5"; a.bed=f"{D}/bed.npz"; a.segments=f"{D}/reclose/segments.npz"; a.method="gib"; a.lof_features="latent"
-    x=sc.load_inputs(a); f=V.AGG[an]
+    x=C.inputs(sc, D); f=V.AGG[an]
     N,k,_=x.B.shape; S=np.full((N,k),np.nan); med=np.zeros(k); mad=np.zeros(k)
     t0=time.time()
     for j in range(k):
@@ -26,14 +24,8 @@ def run(D, n, an, support):
                 m=ph[i]==b; d[i][m]=sc.mahalanobis(x.z[rows[i][m]],mcd.location_,Si)
         for i in d: S[i,j]=f(d[i])
         v=S[fitset,j]; med[j]=np.median(v); mad[j]=1.4826*np.median(np.abs(v-med[j]))
-    pres=x.present; lab=pres&(x.gt_good>=0); bad=lab&(x.gt_good==0)
-    rho=int(((S-med)/mad>3)[pres].sum())
-    s=np.where(pres,S,-np.inf); beta=sc.top_rho_beta(s,pres,rho); rem=pres&(beta==0)
-    auc=roc_auc_score(bad[lab].astype(int), s[lab])
-    kinds={}
-    for i,j in zip(*np.nonzero(bad)):
-        e=x.gt_errors[i][j]; kinds.setdefault(e,[0,0]); kinds[e][0]+=int(rem[i,j]); kinds[e][1]+=1
-    print(f"{D.split('/')[-1]:5s} MCD ph {n} {an:5s} sup {support} {time.time()-t0:.0f}s rho {rho:3d} nbad {bad.sum()} AUROC {auc:.3f} recall {(rem&bad).sum()/bad.sum():.3f} prec {(rem&bad).sum()/max(1,(rem&lab).sum()):.3f} "+" ".join(f"{e[:7]}={v[0]}/{v[1]}" for e,v in sorted(kinds.items())), flush=True)
+    rho=int(((S-med)/mad>3)[x.present].sum())
+    print(f"{D.split('/')[-1]:5s} MCD ph {n} {an:5s} sup {support} {time.time()-t0:.0f}s rho {rho:3d} nbad {C.labels(x)[2].sum()} {C.detection(sc, x, S, rho)}", flush=True)
 if __name__=="__main__":
     for D in sys.argv[4:]:
         for n in map(int,sys.argv[1].split(",")):

@@ -1,9 +1,9 @@
 """Phases + trimming of the fit set (exploration)."""
 import sys, numpy as np
-sys.path.insert(0,'.'); sys.path.insert(0,'measurements/scoring_crowd')
+sys.path.insert(0,'.'); sys.path.insert(0,'measurements/scoring_crowd'); sys.path.insert(0,'measurements/scoring_robust/explore')
 import variants as V
 from gib.io import subtask_rows
-from sklearn.metrics import roc_auc_score
+import common as C
 import sc
 COND=1e6
 def phase_of(T, n): return np.minimum((np.arange(T) * n) // max(T,1), n-1)
@@ -45,19 +45,10 @@ def scores(x, n, f, trim):
         med[j]=md; mad[j]=ma
     return S,O,med,mad,ntrim
 def run(D, n, an, trim, tag=""):
-    class A: pass
-    a=A(); a.data=f"{D}/demos.hdf5"; a.bed=f"{D}/bed.npz"; a.segments=f"{D}/reclose/segments.npz"; a.method="gib"; a.lof_features="latent"
-    x=sc.load_inputs(a)
+    x=C.inputs(sc, D, "gib", "latent")
     S,O,med,mad,ntrim=scores(x,n,V.AGG[an],trim)
-    pres=x.present; lab=pres&(x.gt_good>=0); bad=lab&(x.gt_good==0)
-    rho=int(((O-med)/mad>3)[pres].sum())
-    s=np.where(pres,S,-np.inf)
-    beta=sc.top_rho_beta(s,pres,rho); rem=pres&(beta==0)
-    auc=roc_auc_score(bad[lab].astype(int), s[lab])
-    kinds={}
-    for i,j in zip(*np.nonzero(bad)):
-        e=x.gt_errors[i][j]; kinds.setdefault(e,[0,0]); kinds[e][0]+=int(rem[i,j]); kinds[e][1]+=1
-    print(f"{D.split('/')[-1]:5s} ph {n} {an:5s} trim {trim} ntrim {ntrim} rho {rho:3d} nbad {bad.sum()} AUROC {auc:.3f} recall {(rem&bad).sum()/bad.sum():.3f} prec {(rem&bad).sum()/max(1,(rem&lab).sum()):.3f} "+" ".join(f"{e[:7]}={v[0]}/{v[1]}" for e,v in sorted(kinds.items())), flush=True)
+    rho=int(((O-med)/mad>3)[x.present].sum())
+    print(f"{D.split('/')[-1]:5s} ph {n} {an:5s} trim {trim} ntrim {ntrim} rho {rho:3d} nbad {C.labels(x)[2].sum()} {C.detection(sc, x, S, rho)}", flush=True)
 if __name__=="__main__":
     ns=list(map(int,sys.argv[1].split(","))); ans=sys.argv[2].split(","); trims=list(map(int,sys.argv[3].split(",")))
     for D in sys.argv[4:]:

@@ -4,9 +4,10 @@
 Usage (repository root): .venv/bin/python measurements/scoring_robust/explore/why.py DIR  (e.g. the c101 folder)"""
 import sys
 import numpy as np
-sys.path.insert(0, '.'); sys.path.insert(0, 'measurements/scoring_crowd')
+sys.path.insert(0, '.'); sys.path.insert(0, 'measurements/scoring_crowd'); sys.path.insert(0, 'measurements/scoring_robust/explore')
 import variants as V  # noqa: E402  (registers 04_score.py as the module "sc")
 import sc  # noqa: E402
+import common as C  # noqa: E402
 
 D = sys.argv[1]
 x, din, dout = V.step_distances(D)
@@ -23,10 +24,7 @@ for lab, w, ch in sorted(rows, key=lambda r: r[0]):
 for lab in ("good", "partial_close"):
     last = [r[2][-1] for r in rows if r[0] == lab]
     print(f"{lab}: mean d of the last chunk {np.mean(last):.2f} (range {min(last):.1f}-{max(last):.1f}), n = {len(last)}")
-class A: pass  # noqa: E302,E701
-a = A(); a.data = f"{D}/demos.hdf5"; a.bed = f"{D}/bed.npz"; a.segments = f"{D}/reclose/segments.npz"
-a.method = "lof"; a.lof_features = "state"
-xs = sc.load_inputs(a)
+xs = C.inputs(sc, D, "lof", "state")  # with the obs, for the drawer opening
 y = np.concatenate([dm["obs"]["object"][:, 7] for dm in xs.demos])
 Z = np.c_[xs.z, np.ones(len(xs.z))]
 coef, *_ = np.linalg.lstsq(Z, y, rcond=None)
