@@ -239,6 +239,48 @@ def top_rho_beta(scores: np.ndarray, present: np.ndarray, rho: int) -> np.ndarra
     return beta
 
 
+def out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate="mean", phases=1, fit="sample",
+                         seed=0, scored=None):
+    """Every present subtask's score from Gaussians it did not help fit: the leave-one-demo-out
+    score for a w = 1 demo, the ordinary Eq. 6 score for a w = 0 demo (never in the fit).
+    With fit="mcd" the w = 1 demos' own scores stand in for the leave-one-out ones: MinCovDet is
+    fitted on the most concentrated half of the steps, so an outlying demo does not vouch for itself
+    anyway, and one MCD fit per left-out demo would cost N times as much. A subtask where any phase
+    fell back to the sample fit (too few steps for MCD) gets leave-one-out scores, as with
+    fit="sample". Returns (scores (N, k), reference (N, k) bool: the w = 1 demos whose scores set
+    each subtask's tolerance; a subtask with fewer than 3 of them has none)."""
+    N, k, _ = B.shape
+    d, scores, gaussians = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
+    out_of_sample = scores.copy()
+    reference = np.zeros((N, k), bool)
+    for j in range(k):
+        rows = [np.r_[subtask_rows(starts, B, i, j)] for i in range(N)]
+        kept = [i for i in range(N) if w_binary[i] == 1 and len(rows[i])]
+        if len(kept) < 3:
+            continue  # too few kept demos to estimate a tolerance: no subtask j counts toward rho
+        reference[kept, j] = True
+        if fit == "mcd" and not any("sample fit" in g["note"] for g in gaussians[j]):
+            continue  # the own scores stand
+        phase = [phase_index(len(r), phases) for r in rows]
+        for i in kept:
+            di = d[rows[i]].copy()  # a phase no other kept demo reaches keeps its in-sample d
+            for b in range(phases):
+                X = z[np.concatenate([rows[m][phase[m] == b] for m in kept if m != i])]
+                if len(X) < 2:
+                    continue
+                mu, _, Sigma_inv, _ = gaussian_of_good_steps(X, cond_max)                  # Eq. (5)
+                di[phase[i] == b] = mahalanobis(z[rows[i][phase[i] == b]], mu, Sigma_inv)   # Eq. (6)
+            ref_len = float(np.median([len(rows[m]) for m in kept if m != i]))
+            out_of_sample[i, j] = aggregate_d(di, aggregate, ref_len)
+    return out_of_sample, reference
+
+
+def hampel_tolerance(s: np.ndarray, n_mad: float = 3.0) -> float:
+    """Hampel's outlier rule: median + n_mad * MAD of s (the MAD scaled to a std, x 1.4826)."""
+    med = np.median(s)
+    return float(med + n_mad * 1.4826 * np.median(np.abs(s - med)))
+
+
 def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggregate="mean", phases=1,
                    fit="sample", seed=0, scored=None):
     """--rho auto: how many subtasks to remove, from the data alone (no labels, no policy).
@@ -246,45 +288,17 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
     Deviation: the paper tunes rho on policy success (Fig. 5), which needs a trained policy per
     rho and held-out data. Here each subtask j gets a tolerance from the demos BED kept: every
     w = 1 demo is scored by Eq. 4-6 Gaussians fitted *without* it (leave one demo out, so a demo
-    does not vouch for itself), and the tolerance is median + n_mad * MAD (scaled to a std) of
-    those scores: Hampel's outlier rule, n_mad = 3. rho is the number of present subtasks, of any
-    demo, whose out-of-sample score lies above their subtask's tolerance: the leave-one-out score
-    for a w = 1 demo, the ordinary Eq. 6 score for a w = 0 demo (it is never in the fit). rho is a
-    count only: Eq. 2 then removes the rho highest-scoring subtasks. Returns (rho, tolerance per subtask).
-    With fit="mcd" the w = 1 demos' own scores stand in for the leave-one-out ones: MinCovDet is
-    fitted on the most concentrated half of the steps, so an outlying demo does not vouch for itself
-    anyway, and one MCD fit per left-out demo would cost N times as much. A subtask where any phase
-    fell back to the sample fit (too few steps for MCD) gets leave-one-out scores, as with
-    fit="sample". scored: gib_scores' result on the same arguments, if already computed.
+    does not vouch for itself; out_of_sample_scores, which says what MCD does instead), and the
+    tolerance is median + n_mad * MAD (scaled to a std) of those scores: Hampel's outlier rule,
+    n_mad = 3. rho is the number of present subtasks, of any demo, whose out-of-sample score lies
+    above their subtask's tolerance. rho is a count only: Eq. 2 then removes the rho
+    highest-scoring subtasks. Returns (rho, tolerance per subtask; inf where too few w = 1 demos).
+    scored: gib_scores' result on the same arguments, if already computed.
     """
-    N, k, _ = B.shape
-    d, scores, gaussians = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
-    out_of_sample = scores.copy()
-    tol = np.full(k, np.inf)
-    for j in range(k):
-        rows = [np.r_[subtask_rows(starts, B, i, j)] for i in range(N)]
-        kept = [i for i in range(N) if w_binary[i] == 1 and len(rows[i])]
-        if len(kept) < 3:
-            continue  # too few kept demos to estimate a tolerance: no subtask j counts toward rho
-        if fit == "mcd" and not any("sample fit" in g["note"] for g in gaussians[j]):
-            loo = scores[kept, j]
-        else:
-            phase = [phase_index(len(r), phases) for r in rows]
-            loo = []
-            for i in kept:
-                di = d[rows[i]].copy()  # a phase no other kept demo reaches keeps its in-sample d
-                for b in range(phases):
-                    X = z[np.concatenate([rows[m][phase[m] == b] for m in kept if m != i])]
-                    if len(X) < 2:
-                        continue
-                    mu, _, Sigma_inv, _ = gaussian_of_good_steps(X, cond_max)                  # Eq. (5)
-                    di[phase[i] == b] = mahalanobis(z[rows[i][phase[i] == b]], mu, Sigma_inv)   # Eq. (6)
-                ref_len = float(np.median([len(rows[m]) for m in kept if m != i]))
-                loo.append(aggregate_d(di, aggregate, ref_len))
-            loo = np.array(loo)
-        out_of_sample[kept, j] = loo
-        med = np.median(loo)
-        tol[j] = med + n_mad * 1.4826 * np.median(np.abs(loo - med))
+    out_of_sample, reference = out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate, phases,
+                                                    fit, seed, scored)
+    tol = np.array([hampel_tolerance(out_of_sample[reference[:, j], j], n_mad) if reference[:, j].any()
+                    else np.inf for j in range(B.shape[1])])
     rho = int(((out_of_sample > tol[None, :]) & present).sum())
     return rho, tol
 

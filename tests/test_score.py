@@ -612,3 +612,12 @@ def test_mcd_falls_back_to_the_sample_fit_where_it_cannot_run(score):
     assert all("sample fit" in p["note"] for per in g for p in per)
     assert (score.label_free_rho(z, B, w_binary, starts, present, 1e6, fit="mcd")[1]
             == pytest.approx(score.label_free_rho(z, B, w_binary, starts, present, 1e6)[1]))
+
+
+def test_hampel_tolerance_is_median_plus_three_normal_scaled_mads(score):
+    """The tolerance of --rho auto against scipy's MAD (scale='normal' is 1/Phi^-1(3/4) = 1.4826)."""
+    from scipy.stats import median_abs_deviation
+    s = np.array([1.0, 2.0, 2.5, 3.0, 10.0, 40.0])
+    expect = np.median(s) + 3 * median_abs_deviation(s, scale="normal")
+    assert score.hampel_tolerance(s) == pytest.approx(expect, rel=1e-4)
+    assert score.hampel_tolerance(s, 0.0) == pytest.approx(2.75)
