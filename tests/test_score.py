@@ -502,7 +502,7 @@ def test_phases_must_be_positive(score, pipeline):
         run(score, pipeline, "gib", 3, "--phases", "0")
 
 
-def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipeline):
+def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipeline, monkeypatch):
     """figures/latent_pca.png's coordinates: |u| of a step equals its Eq. 6 d under --scoring robust
     (each step whitened by its phase's MinCovDet Gaussian); 04 writes the three gib figures."""
     import gib.figures
@@ -515,13 +515,12 @@ def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipel
         seen.update(kw)
         return real(*a, **kw)
 
-    gib.figures.plot_latent_pca = spy
+    monkeypatch.setattr(gib.figures, "plot_latent_pca", spy)   # restored even if an assert fails
     figs = pipeline["tmp"] / "figs"
     out = pipeline["tmp"] / "mask_gib.npz"
     score.main(score.build_parser().parse_args(
         ["--method", "gib", "--rho", "3", "--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]),
          "--segments", str(pipeline["seg"]), "--out", str(out), "--figures", str(figs), "--scoring", "robust"]))
-    gib.figures.plot_latent_pca = real
     assert (figs / "scores_ranked.png").stat().st_size > 0 and (figs / "latent_pca.png").stat().st_size > 0
     assert list(figs.glob("mahalanobis_*.png"))
     m = np.load(out)

@@ -4,12 +4,17 @@ import numpy as np
 from sklearn.metrics import roc_auc_score
 
 
-def inputs(sc, D, method="gib", lof_features="latent"):
-    """04's load_inputs for folder D (demos.hdf5, bed.npz, reclose/segments.npz); sc is 04_score.py."""
+def inputs_at(sc, data, bed, segments, method="gib", lof_features="latent"):
+    """04's load_inputs for these three artifacts; sc is 04_score.py."""
     class A: pass  # noqa: E701
-    a = A(); a.data = f"{D}/demos.hdf5"; a.bed = f"{D}/bed.npz"; a.segments = f"{D}/reclose/segments.npz"  # noqa: E702
+    a = A(); a.data = data; a.bed = bed; a.segments = segments  # noqa: E702
     a.method = method; a.lof_features = lof_features  # noqa: E702
     return sc.load_inputs(a)
+
+
+def inputs(sc, D, method="gib", lof_features="latent"):
+    """04's load_inputs for folder D (demos.hdf5, bed.npz, reclose/segments.npz); sc is 04_score.py."""
+    return inputs_at(sc, f"{D}/demos.hdf5", f"{D}/bed.npz", f"{D}/reclose/segments.npz", method, lof_features)
 
 
 def labels(x):

@@ -16,9 +16,10 @@ Usage (repository root): .venv/bin/python measurements/scoring_robust/explore/rh
 import sys
 from itertools import combinations
 import numpy as np
-sys.path.insert(0, '.'); sys.path.insert(0, 'measurements/scoring_crowd')
+sys.path.insert(0, '.'); sys.path.insert(0, 'measurements/scoring_crowd'); sys.path.insert(0, 'measurements/scoring_robust/explore')
 import variants as V  # noqa: E402  (registers 04_score.py as the module "sc")
 import sc  # noqa: E402
+import common as C  # noqa: E402
 
 
 def hampel(s):
@@ -48,15 +49,12 @@ P = sc.SCORINGS[sys.argv[1]]
 print(f"scoring {sys.argv[1]} {P}")
 f1s = {r: [] for r in RULES}
 for D in sys.argv[2:]:
-    class A: pass  # noqa: E701
-    a = A(); a.data = f"{D}/demos.hdf5"; a.bed = f"{D}/bed.npz"; a.segments = f"{D}/reclose/segments.npz"  # noqa: E702
-    a.method = "gib"; a.lof_features = "latent"  # noqa: E702
-    x = sc.load_inputs(a)
+    x = C.inputs(sc, D)
     scored = sc.gib_scores(x.z, x.B, x.w_binary, x.starts, V.COND_MAX, P["aggregate"], P["phases"], P["fit"], 0)
     oos, ref = sc.out_of_sample_scores(x.z, x.B, x.w_binary, x.starts, V.COND_MAX, P["aggregate"], P["phases"],
                                       P["fit"], 0, scored)
-    lab = x.present & (x.gt_good >= 0); bad = lab & (x.gt_good == 0)  # noqa: E702
-    kind = np.array([[e for e in row] for row in x.gt_errors])
+    _, lab, bad = C.labels(x)
+    kind = np.array(x.gt_errors)
     print(f"{D}: {bad.sum()} bad of {lab.sum()} labelled")
     for r, rule in RULES.items():
         tol = np.array([rule(oos[ref[:, j], j]) if ref[:, j].any() else np.inf for j in range(x.B.shape[1])])
