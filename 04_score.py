@@ -188,11 +188,13 @@ def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean", phases=1, fit
             if len(X) >= 2:
                 mu, Sigma, Sigma_inv, n_floored, fit_note = fit_gaussian(X, cond_max, fit, seed)   # Eq. (5)
                 note = ", ".join(n for n in (note, fit_note) if n)
+                fitted_by = "mcd" if fit == "mcd" and not fit_note else "sample"  # a note: MCD fell back
             else:
                 mu = X.mean(0) if len(X) else np.zeros(latent_dim)
                 Sigma, Sigma_inv, n_floored, note = np.eye(latent_dim), np.eye(latent_dim), 0, "identity covariance"
+                fitted_by = "identity"
             gaussians[j].append(dict(mu=mu, Sigma=Sigma, n=len(X), n_floored=n_floored, note=note,
-                                     cond=float(np.linalg.cond(Sigma))))
+                                     fitted_by=fitted_by, cond=float(np.linalg.cond(Sigma))))
             for r in prow:
                 if len(r):
                     d[r] = mahalanobis(z[r], mu, Sigma_inv)                   # Eq. (6)
@@ -239,6 +241,12 @@ def top_rho_beta(scores: np.ndarray, present: np.ndarray, rho: int) -> np.ndarra
     return beta
 
 
+def uses_own_scores(per_phase) -> bool:
+    """True where MinCovDet fitted every phase of a subtask, so that --rho auto takes the w = 1
+    demos' own scores for it (out_of_sample_scores); False where any phase used the sample fit."""
+    return all(g["fitted_by"] == "mcd" for g in per_phase)
+
+
 def out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate="mean", phases=1, fit="sample",
                          seed=0, scored=None):
     """Every present subtask's score from Gaussians it did not help fit: the leave-one-demo-out
@@ -259,7 +267,7 @@ def out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate="mean", pha
         if len(kept) < 3:
             continue  # too few kept demos to estimate a tolerance: no subtask j counts toward rho
         reference[kept, j] = True
-        if fit == "mcd" and not any("sample fit" in g["note"] for g in gaussians[j]):
+        if uses_own_scores(gaussians[j]):
             continue  # the own scores stand
         phase = [phase_index(len(r), phases) for r in rows]
         for i in kept:
@@ -707,10 +715,11 @@ def main(args):
         args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
                                        aggregate=args.aggregate, phases=args.phases, fit=args.fit, seed=args.seed,
                                        scored=gib_scored(x, args))
-        own = "own" if args.fit == "mcd" else "leave-one-out"
+        gaussians = gib_scored(x, args)[2]
         print(f"--rho auto ({args.scoring_label}): rho = {args.rho} (present subtasks whose out-of-sample score "
-              f"is above their tolerance, median + 3 MAD of the {own} scores of the w = 1 demos: " + ", ".join(
-                  f"{n} {t:.2f}" for n, t in zip(x.subtask_names, tol)) + ")")
+              f"is above their tolerance, median + 3 MAD of the w = 1 demos' scores, own or leave-one-out: " +
+              ", ".join(f"{n} {t:.2f} ({'own' if uses_own_scores(g) else 'leave-one-out'})"
+                        for n, t, g in zip(x.subtask_names, tol, gaussians)) + ")")
     # the scoring this mask depends on: GiB's own, or, for another method, the one that set --rho auto
     scoring = args.scoring_label if args.method == "gib" or rho_was_auto else ""
     if args.rho > n_present:

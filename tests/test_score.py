@@ -608,7 +608,8 @@ def test_mcd_falls_back_to_the_sample_fit_where_it_cannot_run(score):
     starts, B = np.arange(N) * T, np.tile(np.array([[0, 2], [2, 4]]), (N, 1, 1))
     w_binary, present = np.array([1] * 4 + [0] * 2), np.ones((N, 2), bool)
     _, _, g = score.gib_scores(z, B, w_binary, starts, 1e6, fit="mcd")
-    assert all("sample fit" in p["note"] for per in g for p in per)
+    assert all("sample fit" in p["note"] and p["fitted_by"] == "sample" for per in g for p in per)
+    assert not any(score.uses_own_scores(per) for per in g)
     assert (score.label_free_rho(z, B, w_binary, starts, present, 1e6, fit="mcd")[1]
             == pytest.approx(score.label_free_rho(z, B, w_binary, starts, present, 1e6)[1]))
 

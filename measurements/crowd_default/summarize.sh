@@ -1,0 +1,27 @@
+#!/bin/bash
+# Rebuild the crowd default's two policy tables from the evaluations committed here
+# (evals_s<seed>/eval_<mask>_s<seed>.json, 12000 steps, 100 paired episodes each).
+#   table.md        every mask against GiB (06's default reference); figure figures/crowd/success.png
+#   harm_table.md   the ground-truth subtask mask, All data and each "+KIND" (one error kind put
+#                   back) against the ground-truth mask, with what GiB / LOF / DemInf remove of
+#                   each kind; figure figures/crowd/harm.png
+# Needs .venv and the crowd's detection JSONs: make crowd/data/detection.md CONFIG=crowd
+# Run from the repository root: bash measurements/crowd_default/summarize.sh
+set -euo pipefail
+M=measurements/crowd_default
+PY=${PY:-.venv/bin/python}
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+mkdir -p "$tmp/main" "$tmp/harm"
+for f in $M/evals_s*/eval_*_s*.json; do
+  case "$(basename "$f")" in
+    eval_oracle_subtask+*) cp "$f" "$tmp/harm/" ;;
+    eval_oracle_subtask_s*|eval_all_s*) cp "$f" "$tmp/harm/"; cp "$f" "$tmp/main/" ;;
+    *) cp "$f" "$tmp/main/" ;;
+  esac
+done
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --figure figures/crowd/success.png
+cp "$tmp/main/table.md" $M/table.md
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/harm" --reference oracle_subtask --detect crowd/data \
+    --figure figures/crowd/harm.png
+cp "$tmp/harm/table.md" $M/harm_table.md
+echo "wrote $M/table.md, $M/harm_table.md, figures/crowd/success.png, figures/crowd/harm.png"
