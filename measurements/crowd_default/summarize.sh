@@ -2,6 +2,7 @@
 # Rebuild the crowd default's two policy tables from the evaluations committed here
 # (evals_s<seed>/eval_<mask>_s<seed>.json, 12000 steps, 100 paired episodes each).
 #   table.md        every mask against GiB (06's default reference); figure figures/crowd/success.png
+#   table_vs_gt.md  the same masks against the ground-truth subtask mask (Oracle (subtask))
 #   harm_table.md   the ground-truth subtask mask, All data and each "+KIND" (one error kind put
 #                   back) against the ground-truth mask, with what GiB / LOF / DemInf remove of
 #                   each kind; figure figures/crowd/harm.png
@@ -21,7 +22,9 @@ for f in $M/evals_s*/eval_*_s*.json; do
 done
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --figure figures/crowd/success.png
 cp "$tmp/main/table.md" $M/table.md
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference oracle_subtask --figure "$tmp/vs_gt.png"
+cp "$tmp/main/table.md" $M/table_vs_gt.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/harm" --reference oracle_subtask --detect crowd/data \
     --figure figures/crowd/harm.png
 cp "$tmp/harm/table.md" $M/harm_table.md
-echo "wrote $M/table.md, $M/harm_table.md, figures/crowd/success.png, figures/crowd/harm.png"
+echo "wrote $M/table.md, $M/table_vs_gt.md, $M/harm_table.md, figures/crowd/success.png, figures/crowd/harm.png"
