@@ -188,7 +188,7 @@ def gib_scores(z, B, w_binary, starts, cond_max, aggregate="mean", phases=1, fit
             if len(X) >= 2:
                 mu, Sigma, Sigma_inv, n_floored, fit_note = fit_gaussian(X, cond_max, fit, seed)   # Eq. (5)
                 note = ", ".join(n for n in (note, fit_note) if n)
-                fitted_by = "mcd" if fit == "mcd" and not fit_note else "sample"  # a note: MCD fell back
+                fitted_by = "mcd" if fit == "mcd" and not fit_note else "sample"  # MCD notes only its fallbacks
             else:
                 mu = X.mean(0) if len(X) else np.zeros(latent_dim)
                 Sigma, Sigma_inv, n_floored, note = np.eye(latent_dim), np.eye(latent_dim), 0, "identity covariance"
@@ -254,9 +254,9 @@ def out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate="mean", pha
     With fit="mcd" the w = 1 demos' own scores stand in for the leave-one-out ones: MinCovDet is
     fitted on the most concentrated half of the steps, so an outlying demo does not vouch for itself
     anyway, and one MCD fit per left-out demo would cost N times as much. A subtask where any phase
-    fell back to the sample fit (too few steps for MCD) gets leave-one-out scores, as with
-    fit="sample". Returns (scores (N, k), reference (N, k) bool: the w = 1 demos whose scores set
-    each subtask's tolerance; a subtask with fewer than 3 of them has none)."""
+    was not fitted by MCD (too few steps: the sample fit or the identity; uses_own_scores) gets
+    leave-one-out scores, as with fit="sample". Returns (scores (N, k), reference (N, k) bool: the
+    w = 1 demos whose scores set each subtask's tolerance; a subtask with fewer than 3 of them has none)."""
     N, k, _ = B.shape
     d, scores, gaussians = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
     out_of_sample = scores.copy()
@@ -712,10 +712,11 @@ def main(args):
     n_present = int(x.present.sum())
     rho_was_auto = args.rho == "auto"
     if rho_was_auto:  # the same rule for every method, so masks of one data set share their rho
+        scored = gib_scored(x, args)
         args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
                                        aggregate=args.aggregate, phases=args.phases, fit=args.fit, seed=args.seed,
-                                       scored=gib_scored(x, args))
-        gaussians = gib_scored(x, args)[2]
+                                       scored=scored)
+        gaussians = scored[2]
         print(f"--rho auto ({args.scoring_label}): rho = {args.rho} (present subtasks whose out-of-sample score "
               f"is above their tolerance, median + 3 MAD of the w = 1 demos' scores, own or leave-one-out: " +
               ", ".join(f"{n} {t:.2f} ({'own' if uses_own_scores(g) else 'leave-one-out'})"

@@ -1,8 +1,9 @@
 #!/bin/bash
-# Rebuild the crowd default's two policy tables from the evaluations committed here
+# Rebuild the crowd default's policy tables from the evaluations committed here
 # (evals_s<seed>/eval_<mask>_s<seed>.json, 12000 steps, 100 paired episodes each).
 #   table.md        every mask against GiB (06's default reference); figure figures/crowd/success.png
 #   table_vs_gt.md  the same masks against the ground-truth subtask mask (Oracle (subtask))
+#   table_gib_vs_harm.md  GiB against the harm study's masks (is GiB's policy one of them?)
 #   harm_table.md   the ground-truth subtask mask, All data and each "+KIND" (one error kind put
 #                   back) against the ground-truth mask, with what GiB / LOF / DemInf remove of
 #                   each kind; figure figures/crowd/harm.png
@@ -12,10 +13,11 @@ set -euo pipefail
 M=measurements/crowd_default
 PY=${PY:-.venv/bin/python}
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-mkdir -p "$tmp/main" "$tmp/harm"
+mkdir -p "$tmp/main" "$tmp/harm" "$tmp/gib_harm"
 for f in $M/evals_s*/eval_*_s*.json; do
   case "$(basename "$f")" in
-    eval_oracle_subtask+*) cp "$f" "$tmp/harm/" ;;
+    eval_oracle_subtask+*) cp "$f" "$tmp/harm/"; cp "$f" "$tmp/gib_harm/" ;;
+    eval_gib_s*) cp "$f" "$tmp/main/"; cp "$f" "$tmp/gib_harm/" ;;
     eval_oracle_subtask_s*|eval_all_s*) cp "$f" "$tmp/harm/"; cp "$f" "$tmp/main/" ;;
     *) cp "$f" "$tmp/main/" ;;
   esac
@@ -27,4 +29,6 @@ cp "$tmp/main/table.md" $M/table_vs_gt.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/harm" --reference oracle_subtask --detect crowd/data \
     --figure figures/crowd/harm.png
 cp "$tmp/harm/table.md" $M/harm_table.md
-echo "wrote $M/table.md, $M/table_vs_gt.md, $M/harm_table.md, figures/crowd/success.png, figures/crowd/harm.png"
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/gib_harm" --figure "$tmp/gib_harm.png"
+cp "$tmp/gib_harm/table.md" $M/table_gib_vs_harm.md
+echo "wrote $M/table.md, $M/table_vs_gt.md, $M/table_gib_vs_harm.md, $M/harm_table.md, figures/crowd/success.png, figures/crowd/harm.png"
