@@ -53,13 +53,17 @@ FIG := $(P)figures
 # Each chosen on held-out collections of its config (README "Scoring").
 # The masks do not depend on SCORING as a file: after changing it, rebuild them with make -B.
 SCORING ?= $(if $(filter crowd,$(CONFIG)),robust,paper)
+# BED_M: BED's m (02 --m, its prior share of good demos). The crowd, where few demos are error-free,
+# uses 0.3, the expert-rich set 02's default 0.5; each chosen on held-out collections of its config
+# by GiB's mean F1 at the label-free rho (README "BED's m"), never from the labels of the data scored.
+BED_M ?= $(if $(filter crowd,$(CONFIG)),0.3,0.5)
 
 # ---- the pipeline ---------------------------------------------------------
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
 
 $(P)data/bed.npz: $(P)data/demos.hdf5 02_bed.py gib/nets.py
-	$(PY) 02_bed.py --data $< --out $@ --seed 0 --figures $(FIG)
+	$(PY) 02_bed.py --data $< --out $@ --seed 0 --m $(BED_M) --figures $(FIG)
 
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png

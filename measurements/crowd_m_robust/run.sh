@@ -1,0 +1,37 @@
+#!/bin/bash
+# BED's m under the crowd's scoring (--scoring robust) on held-out crowd collections: 01 (--config crowd,
+# the crowd default), 03 (default, reclose), 02 with each m (seed 0), then GiB at the label-free rho and
+# LOF and DemInf at GiB's rho; one line per collection and m in detection.txt. Labels measure only.
+# Usage (repository root): bash measurements/crowd_m_robust/run.sh [WORKDIR=/tmp/crowd_m] [SEEDS="101 102 103"] [MS="0.2 0.3 0.4 0.5"]
+set -e
+W=${1:-/tmp/crowd_m}; SEEDS=${2:-101 102 103}; MS=${3:-0.2 0.3 0.4 0.5}
+PY=.venv/bin/python; OUT=measurements/crowd_m_robust/detection.txt
+export MUJOCO_GL=egl MPLBACKEND=Agg
+for s in $SEEDS; do D=$W/crowd_s$s; mkdir -p $D
+  [ -f $D/demos.hdf5 ] || $PY 01_collect.py --config crowd --seed $s --out $D/demos.hdf5 --figures "" > $D/collect.log
+  [ -f $D/segments.npz ] || $PY 03_segment.py --data $D/demos.hdf5 --out $D/segments.npz --figure "" > $D/seg.log
+  for m in $MS; do O=$D/m$m; mkdir -p $O
+    [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed 0 --m $m --figures "" > $O/bed.log
+    $PY 04_score.py --method gib --scoring robust --rho auto --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/segments.npz \
+        --figures "" --out $O/mask_gib.npz > $O/score_gib.log
+    rho=$($PY -c "import numpy as np; print(int(np.load('$O/mask_gib.npz')['rho']))")
+    for meth in lof deminf; do
+      $PY 04_score.py --method $meth --rho $rho --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/segments.npz \
+          --figures "" --out $O/mask_$meth.npz > $O/score_$meth.log
+    done
+    $PY - "$s" "$m" "$O" >> $OUT <<'PYEOF'
+import json, sys, numpy as np, h5py
+s, m, O = sys.argv[1:]
+bed = np.load(f"{O}/bed.npz"); wb = bed["w_binary"]; names = [str(n) for n in bed["demo_names"]]
+with h5py.File(f"{O}/../demos.hdf5") as f:
+    badd = np.array([(np.asarray(f["data"][n].attrs["gt_subtask_good"]) == 0).any() for n in names])
+line = f"s{s} m={m} kept {int(wb.sum()):2d} (with errors {int((badd & (wb == 1)).sum()):2d}, error-free rejected {int((~badd & (wb == 0)).sum())})"
+for meth in ("gib", "lof", "deminf"):
+    d = json.load(open(f"{O}/detect_{meth}.json"))
+    k = d["recall_per_error_kind"]
+    line += (f" | {meth} rho {d['rho']}/{d['n_bad']} AUROC {d['auroc']:.3f} P {d['precision_at_rho']:.2f} R {d['recall_at_rho']:.2f} "
+             + " ".join(f"{e[:6]}={v['removed']}/{v['total']}" for e, v in k.items()))
+print(line, flush=True)
+PYEOF
+  done; done
+cat $OUT
