@@ -292,11 +292,17 @@ def eval_files(folder, pattern, out, fix, name_re=None):
 
 
 def method_sort_key(m):
-    return (METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER), m)
+    """Table order: METHOD_ORDER; a variant 'METHOD@NOTE' right after its METHOD; others last."""
+    base = m.split("@", 1)[0]
+    return (METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER), m)
 
 
 def method_label(m):
-    """A mask's name in tables and figures; 'oracle_subtask+KIND' is the harm study's mask."""
+    """A mask's name in tables and figures. 'oracle_subtask+KIND' is the harm study's mask;
+    'METHOD@NOTE' a variant of METHOD (e.g. 'gib@m 0.5', from another BED m), labelled 'LABEL (NOTE)'."""
+    if "@" in m:
+        base, note = m.split("@", 1)
+        return f"{method_label(base)} ({note})"
     if m.startswith("oracle_subtask+"):
         return f"GT mask, {m.split('+', 1)[1]} put back"
     return METHOD_LABEL.get(m, m)

@@ -264,6 +264,8 @@ def test_summary_table_format(stage, tmp_path):
         fake_eval(d / f"eval_all_s{s}.json", "all", s, [0.5, 0.4, 0.3], full - 0.1, episodes=E,
                   per_episode=np.arange(E) < full * E - 1)
     fake_eval(d / "eval_lof_s0.json", "lof", 0, [0.5, 0.4, 0.3], 0.2)  # an old evaluation: no per-episode outcomes
+    # a variant of BED (another m): its own row, labelled after its base method, sorted right after it
+    fake_eval(d / "eval_bed@m 0.5_s0.json", "bed@m 0.5", 0, [0.5, 0.4, 0.3], 0.4)
     (d / "notes.json").write_text("{}")  # not an eval_*_s*.json: ignored
     fig = tmp_path / "figures" / "success.png"
     ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--figure", str(fig)]))
@@ -273,7 +275,7 @@ def test_summary_table_format(stage, tmp_path):
                              "| Seeds | Episodes/seed |")
     assert lines[header + 1] == "|---|---|---|---|---|---|---|---|---|"
     rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")] for r in lines[header + 2:]}
-    assert list(rows) == ["All data", "LOF masked", "GiB masked"]  # paper order
+    assert list(rows) == ["All data", "BED masked (m 0.5)", "LOF masked", "GiB masked"]  # paper order
     vals = np.array([s + [f] for s, f in gib])
     g = rows["GiB masked"]
     for c in range(4):
