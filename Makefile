@@ -165,6 +165,8 @@ HR_SEEDS   ?= 0 1 2
 # headroom/e0_l60_r0.5_g1.0 (HR_GIVEUP=1.0: today's --config crowd).
 HR_GIVEUP  ?= original
 HR_MASKS   := all oracle bed oracle_subtask
+# BED here keeps 02's default m = 0.5, as when the composition was chosen (not the crowd's BED_M = 0.3,
+# chosen later on held-out collections 101-103 of the chosen composition).
 HR := headroom
 hr_dir = $(HR)/e$(1)_l$(2)_r$(3)$(if $(filter-out original,$(HR_GIVEUP)),_g$(HR_GIVEUP))
 HR_DIRS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(call hr_dir,$(e),$(l),$(r)))))
