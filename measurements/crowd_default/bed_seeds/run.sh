@@ -3,7 +3,7 @@
 # GiB (--scoring robust, label-free rho), LOF and DemInf at that rho (04 --rho auto), BED and the Oracle;
 # one line per seed and method in detection.txt, then mean +- std over the seeds (table.md).
 # Labels measure only. Usage (repository root, after make crowd/data/detection.md CONFIG=crowd):
-#   bash measurements/crowd_default/bed_seeds/run.sh [WORKDIR=/tmp/bed_seeds]   (~6 min per seed on 2 idle cores)
+#   bash measurements/crowd_default/bed_seeds/run.sh [WORKDIR=/tmp/bed_seeds]   (about 7 min for the three seeds, beside two trainings)
 set -e
 W=${1:-/tmp/bed_seeds}; PY=.venv/bin/python; OUT=measurements/crowd_default/bed_seeds
 D=crowd/data; export MPLBACKEND=Agg
