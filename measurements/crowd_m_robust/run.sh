@@ -2,10 +2,10 @@
 # BED's m under the crowd's scoring (--scoring robust) on held-out crowd collections: 01 (--config crowd,
 # the crowd default), 03 (default, reclose), 02 with each m (seed 0), then GiB at the label-free rho and
 # LOF and DemInf at GiB's rho; one line per collection and m in detection.txt. Labels measure only.
-# Usage (repository root): bash measurements/crowd_m_robust/run.sh [WORKDIR=/tmp/crowd_m] [SEEDS="101 102 103"] [MS="0.2 0.3 0.4 0.5"]
+# Usage (repository root): bash measurements/crowd_m_robust/run.sh [WORKDIR=/tmp/crowd_m] [SEEDS="101 102 103"] [MS="0.2 0.3 0.4 0.5"] [OUT=detection.txt]
 set -e
 W=${1:-/tmp/crowd_m}; SEEDS=${2:-101 102 103}; MS=${3:-0.2 0.3 0.4 0.5}
-PY=.venv/bin/python; OUT=measurements/crowd_m_robust/detection.txt
+PY=.venv/bin/python; OUT=measurements/crowd_m_robust/${4:-detection.txt}
 export MUJOCO_GL=egl MPLBACKEND=Agg
 for s in $SEEDS; do D=$W/crowd_s$s; mkdir -p $D
   [ -f $D/demos.hdf5 ] || $PY 01_collect.py --config crowd --seed $s --out $D/demos.hdf5 --figures "" > $D/collect.log

@@ -1,11 +1,14 @@
 """detection.txt -> table.md: GiB (--scoring robust, label-free rho) for each BED m on held-out crowd
 collections, with F1 at rho and the mean F1 over collections (the criterion that chose the crowd's m).
-Usage (repository root): python measurements/crowd_m_robust/table.py"""
+Usage (repository root): python measurements/crowd_m_robust/table.py [NAME=detection]   (NAME.txt -> NAME.md)"""
 import re
+import sys
 from collections import defaultdict
 
+NAME = sys.argv[1] if len(sys.argv) > 1 else "detection"
+
 rows = defaultdict(dict)
-for line in open("measurements/crowd_m_robust/detection.txt"):
+for line in open(f"measurements/crowd_m_robust/{NAME}.txt"):
     s, m = re.match(r"s(\d+) m=([\d.]+)", line).groups()
     out = {"kept": re.search(r"kept +(\d+) \(with errors +(\d+)", line).groups()}
     for meth in ("gib", "lof", "deminf"):
@@ -40,5 +43,5 @@ for m in sorted(rows):
              per(lambda x: f"{x['gib']['f1']:.2f}"), f"{sum(x['gib']['f1'] for x in v) / len(v):.3f}",
              found("pc"), found("hes")]
     lines.append("| " + " | ".join(cells) + " |")
-open("measurements/crowd_m_robust/table.md", "w").write("\n".join(lines) + "\n")
+open(f"measurements/crowd_m_robust/{'table' if NAME == 'detection' else NAME}.md", "w").write("\n".join(lines) + "\n")
 print("\n".join(lines))
