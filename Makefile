@@ -26,7 +26,7 @@ RHOS     ?= 0 10 20 30 40 50 60
 JOBS     ?= 2
 THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm headroom clean
+.PHONY: reproduce test venv rho-sweep learning-curve harm headroom clean FORCE
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -62,7 +62,12 @@ BED_M ?= $(if $(filter crowd,$(CONFIG)),0.3,0.5)
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
 
-$(P)data/bed.npz: $(P)data/demos.hdf5 02_bed.py gib/nets.py
+# bed_m.txt records BED_M and changes only when it does, so that a new BED_M retrains BED
+$(P)data/bed_m.txt: FORCE
+	@mkdir -p $(@D); echo "$(BED_M)" | cmp -s - $@ || echo "$(BED_M)" > $@
+FORCE:
+
+$(P)data/bed.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0 --m $(BED_M) --figures $(FIG)
 
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
