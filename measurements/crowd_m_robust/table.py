@@ -1,11 +1,13 @@
 """detection.txt -> table.md: GiB (--scoring robust, label-free rho) for each BED m on held-out crowd
 collections, with F1 at rho and the mean F1 over collections (the criterion that chose the crowd's m).
-Usage (repository root): python measurements/crowd_m_robust/table.py [NAME=detection]   (NAME.txt -> NAME.md)"""
+Usage (repository root): python measurements/crowd_m_robust/table.py [NAME=detection] [BED_SEED=0]
+(NAME.txt -> NAME.md; table.md for detection.txt; BED_SEED: the 02 --seed that run.sh used, for the header)"""
 import re
 import sys
 from collections import defaultdict
 
 NAME = sys.argv[1] if len(sys.argv) > 1 else "detection"
+BED_SEED = sys.argv[2] if len(sys.argv) > 2 else "0"
 
 rows = defaultdict(dict)
 for line in open(f"measurements/crowd_m_robust/{NAME}.txt"):
@@ -22,7 +24,7 @@ for line in open(f"measurements/crowd_m_robust/{NAME}.txt"):
 
 seeds = sorted({s for v in rows.values() for s in v})
 lines = ["GiB (`--scoring robust`, label-free rho) on held-out crowd collections " + " / ".join(map(str, seeds))
-         + " for each BED m (02 --m, seed 0); LOF's AUROC beside it. Labels measure only. "
+         + f" for each BED m (02 --m, seed {BED_SEED}); LOF's AUROC beside it. Labels measure only. "
          "Made by measurements/crowd_m_robust/run.sh and table.py.", "",
          "| m | demos kept (with errors) | rho auto / #bad | GiB AUROC | LOF AUROC | GiB precision at rho "
          "| GiB recall at rho | GiB F1 at rho | mean F1 | partial closes found | hesitations found |",

@@ -1,7 +1,7 @@
 #!/bin/bash
 # Detection on the default crowd collection across BED seeds (02 --seed 0 1 2 at the crowd's m = 0.3):
 # GiB (--scoring robust, label-free rho), LOF and DemInf at that rho (04 --rho auto), BED and the Oracle;
-# one line per seed and method in detection.txt, then mean +- std over the seeds (table.md).
+# then their mean +- std over the seeds and the per-seed values in table.md.
 # Labels measure only. Usage (repository root, after make crowd/data/detection.md CONFIG=crowd):
 #   bash measurements/crowd_default/bed_seeds/run.sh [WORKDIR=/tmp/bed_seeds]   (about 7 min for the three seeds, beside two trainings)
 set -e
