@@ -407,7 +407,7 @@ def summarize(args):
     agg = aggregate(rows)
     ref = args.reference
     if ref not in agg and ref != "gib":  # the default, absent, leaves the difference column empty ('–')
-        raise UserError(f"--reference {ref}: no eval_{ref}_s*.json in {d} (masks there: {', '.join(agg)})")
+        raise UserError(f"--reference {ref}: no evaluation in {d} has that mask (masks there: {', '.join(agg)})")
     eps = sorted({r["episodes"] for r in rows})
     extra = harm_detection_cells(agg, args.detect)
     text = ("Success rate of the Diffusion Policy trained on each mask (subtasks counted in order; "

@@ -319,7 +319,7 @@ def test_harm_table_compares_with_the_reference_and_shows_detection(stage, tmp_p
     m = re.fullmatch(r"\+0\.30 \[([+-]\d\.\d\d), ([+-]\d\.\d\d)\]", cells[6])   # reference minus row
     assert m and 0.0 <= float(m.group(1)) < 0.30 < float(m.group(2)) <= 1.0, cells[6]  # never negative per episode
     assert cells[-1] == "1/10 / 4/10 / –"              # GiB, LOF, DemInf (no detect_deminf.json)
-    with pytest.raises(UserError, match="--reference lof: no eval_lof_s"):
+    with pytest.raises(UserError, match="--reference lof: no evaluation in .* has that mask"):
         ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--reference", "lof",
                                               "--figure", str(tmp_path / "x.png")]))
 
