@@ -64,6 +64,7 @@ import numpy as np
 from gib.io import (LOWDIM_KEYS, UserError, atomic_path, beta_digest, check_demo_names, check_paths,
                     check_range, demo_starts, episode_ends, is_lay, load_demos, load_detect_report, load_npz,
                     obs_keys_of, require_finite, run_cli, save_json, save_npz, seed_everything, subtask_rows)
+from gib.stats import auroc as stats_auroc, demo_bootstrap
 
 
 # ----------------------------------------------------------------------------
@@ -484,21 +485,47 @@ def detection_metrics(scores, beta, present, gt_good, gt_errors, rho):
         kind = gt_errors[i][j] or "unnamed"
         per_kind[kind][0] += int(removed[i, j])
         per_kind[kind][1] += 1
+    # 95% intervals: the demos resampled with replacement (gib.stats.demo_bootstrap)
+    finite = labelled & np.isfinite(scores)
+    hit, kept_out = removed & bad, removed & labelled
+
+    def auroc_of(idx):
+        return stats_auroc(bad[idx][finite[idx]], scores[idx][finite[idx]])
+
+    def precision_of(idx):
+        n = kept_out[idx].sum()
+        return hit[idx].sum() / n if n else None
+
+    def recall_of(idx):
+        n = bad[idx].sum()
+        return hit[idx].sum() / n if n else None
+
+    ci = {name: demo_bootstrap(f, len(scores)) for name, f in
+          (("auroc_ci", auroc_of), ("precision_at_rho_ci", precision_of), ("recall_at_rho_ci", recall_of))}
     return dict(
         rho=int(rho), n_present=int(present.sum()), n_labelled=int(labelled.sum()), n_bad=int(bad.sum()),
         n_removed=int(removed.sum()), true_positives=tp, auroc=auroc,
         precision_at_rho=tp / n_removed_labelled if n_removed_labelled else None,
         recall_at_rho=tp / int(bad.sum()) if bad.any() else None,
+        **ci, ci="95% bootstrap over demos, 2000 resamples",
         recall_per_error_kind={k: dict(removed=v[0], total=v[1], recall=v[0] / v[1]) for k, v in sorted(per_kind.items())},
     )
 
 
+def with_ci(m, key) -> str:
+    """'0.912 [0.871, 0.950]': a detection metric and its 95% interval over demos ('–' if undefined;
+    the point alone for a report written before 04 gave intervals)."""
+    v, ci = m.get(key), m.get(key + "_ci")
+    if v is None:
+        return "–"
+    return f"{v:.3f}" + (f" [{ci[0]:.3f}, {ci[1]:.3f}]" if ci else "")
+
+
 def print_metrics(method, m):
-    f = lambda v: "  n/a" if v is None else f"{v:5.3f}"
-    print(f"\ndetection against ground truth ({m['n_labelled']} labelled subtasks, {m['n_bad']} bad):")
-    print(f"  {'method':<15} {'AUROC':>6} {'P@rho':>6} {'R@rho':>6} {'removed':>8} {'rho':>4}")
-    print(f"  {method:<15} {f(m['auroc']):>6} {f(m['precision_at_rho']):>6} {f(m['recall_at_rho']):>6} "
-          f"{m['n_removed']:>8} {m['rho']:>4}")
+    print(f"\ndetection against ground truth ({m['n_labelled']} labelled subtasks, {m['n_bad']} bad; "
+          f"[95% bootstrap interval over demos]):")
+    print(f"  {method}: rho {m['rho']}, removed {m['n_removed']}, AUROC {with_ci(m, 'auroc')}, "
+          f"precision at rho {with_ci(m, 'precision_at_rho')}, recall at rho {with_ci(m, 'recall_at_rho')}")
     if m["recall_per_error_kind"]:
         print("  recall per error kind: " + ", ".join(
             f"{k} {v['removed']}/{v['total']}" for k, v in m["recall_per_error_kind"].items()))
@@ -522,7 +549,6 @@ def summarize_detection(folder: Path) -> str:
     runs = {name: load_detect_report(f, name, need) for name, f in files.items()}
     order = list(runs)  # METHOD_LABELS' order: the baselines, then GiB
     kinds = sorted({k for r in runs.values() for k in r.get("recall_per_error_kind", {})})
-    f = lambda v: "–" if v is None else f"{v:.3f}"  # noqa: E731
     head = ["method", "rho", "subtask AUROC", "precision at rho", "recall at rho", "removed"] + kinds
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in order:
@@ -532,12 +558,14 @@ def summarize_detection(folder: Path) -> str:
         label = METHOD_LABELS.get(m, m)
         if m == "gib" and r.get("scoring") and not r["scoring"].startswith("paper"):
             label = f"GiB [{r['scoring']}]"  # not the paper's Eq. 4-6 scoring
-        cells = [label, rho, f(r["auroc"]), f(r["precision_at_rho"]), f(r["recall_at_rho"]),
+        cells = [label, rho, with_ci(r, "auroc"), with_ci(r, "precision_at_rho"), with_ci(r, "recall_at_rho"),
                  str(r["n_removed"])] + [f"{per[k]['removed']}/{per[k]['total']}" if k in per else "–" for k in kinds]
         lines.append("| " + " | ".join(cells) + " |")
     any_run = runs[order[0]]
     text = (f"Detection of bad subtasks ({folder}; {any_run['n_labelled']} labelled present subtasks, "
-            f"{any_run['n_bad']} bad). Error-kind columns: bad subtasks of that kind removed / present.\n\n"
+            f"{any_run['n_bad']} bad). In brackets: 95% bootstrap interval over demos (2000 resamples of "
+            f"the demos; one BED seed, so BED's own seed-to-seed spread is not in it). Error-kind columns: "
+            f"bad subtasks of that kind removed / present.\n\n"
             + "\n".join(lines) + "\n")
     return text
 

@@ -220,6 +220,37 @@ def test_detection_metrics_hand_example(score):
     assert m["recall_per_error_kind"]["missed_grasp"]["recall"] == 0.0
 
 
+def test_auroc_matches_sklearn_with_ties():
+    from sklearn.metrics import roc_auc_score
+    from gib.stats import auroc
+
+    rng = np.random.default_rng(3)
+    y = rng.random(200) < 0.3
+    s = np.round(rng.normal(size=200) + y, 1)                    # rounded: many ties
+    assert auroc(y, s) == pytest.approx(roc_auc_score(y, s), abs=1e-12)
+    assert auroc(np.zeros(5, bool), s[:5]) is None
+
+
+def test_detection_intervals_resample_whole_demos(score):
+    """Demo 0's three bad subtasks are all removed, demo 1's all kept: recall 0.5. Resampling the
+    two demos gives recall 1, 0.5 or 0 (1/4, 1/2, 1/4), so the 95% interval is exactly [0, 1];
+    resampling the six subtasks one by one would rarely draw recall 0 (1/64 < 2.5 %)."""
+    gt = np.zeros((2, 3), int)
+    present = np.ones((2, 3), bool)
+    s = np.array([[3.0, 2.0, 1.0], [0.3, 0.2, 0.1]])
+    errors = [["drop"] * 3] * 2
+    beta = score.top_rho_beta(s, present, 3)
+    m = score.detection_metrics(s, beta, present, gt, errors, 3)
+    assert m["recall_at_rho"] == 0.5 and m["recall_at_rho_ci"] == (0.0, 1.0)
+    assert m["auroc"] is None and m["auroc_ci"] is None         # no good subtask: no AUROC
+    gt2 = np.array([[0, 0, 1], [1, 1, 1]])                         # scores separate bad from good perfectly
+    m = score.detection_metrics(s, beta, present, gt2, errors, 3)
+    assert m["auroc"] == 1.0 and m["auroc_ci"] == (1.0, 1.0)
+    # every removal is in demo 0 (2 bad of 3): a resample holding demo 0 has precision 2/3, one
+    # without it removes nothing and is left out, so the interval is the point
+    assert m["precision_at_rho"] == pytest.approx(2 / 3) and m["precision_at_rho_ci"] == pytest.approx((2 / 3, 2 / 3))
+
+
 def test_ksg_matches_gaussian_mutual_information():
     from gib.baselines import ksg_pointwise_mi
 
