@@ -564,8 +564,9 @@ def summarize_detection(folder: Path) -> str:
     any_run = runs[order[0]]
     text = (f"Detection of bad subtasks ({folder}; {any_run['n_labelled']} labelled present subtasks, "
             f"{any_run['n_bad']} bad). In brackets: 95% bootstrap interval over demos (2000 resamples of "
-            f"the demos; one BED seed, so BED's own seed-to-seed spread is not in it). Error-kind columns: "
-            f"bad subtasks of that kind removed / present.\n\n"
+            f"the demos, the scores and rho fixed: neither BED's seed nor another collection is in it, and a "
+            f"rate of 0 or 1 gets a zero-width interval). Error-kind columns: bad subtasks of that kind "
+            f"removed / present.\n\n"
             + "\n".join(lines) + "\n")
     return text
 

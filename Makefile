@@ -21,7 +21,7 @@ STEPS    ?=
 STEPS_FLAG := $(if $(STEPS),--steps $(STEPS))
 EPISODES ?= 100
 # RHOS: make rho-sweep's grid (a measurement axis, not a default). The crowd's, where most demos
-# have an error, reaches further: 120 of its 180 subtasks
+# have an error, reaches further: 120 of the 158 subtasks present in collection 0
 RHOS     ?= $(if $(filter crowd,$(CONFIG)),0 30 60 90 120,0 10 20 30 40 50 60)
 # Two policies train at once with one torch thread each: on 2 cores that is faster than one
 # at a time with two threads (measured 130 ms/step each, against 240 when oversubscribed).

@@ -232,19 +232,23 @@ def test_auroc_matches_sklearn_with_ties():
 
 
 def test_detection_intervals_resample_whole_demos(score):
-    """Demo 0's three bad subtasks are all removed, demo 1's all kept: recall 0.5. Resampling the
-    two demos gives recall 1, 0.5 or 0 (1/4, 1/2, 1/4), so the 95% interval is exactly [0, 1];
-    resampling the six subtasks one by one would rarely draw recall 0 (1/64 < 2.5 %)."""
-    gt = np.zeros((2, 3), int)
-    present = np.ones((2, 3), bool)
-    s = np.array([[3.0, 2.0, 1.0], [0.3, 0.2, 0.1]])
-    errors = [["drop"] * 3] * 2
-    beta = score.top_rho_beta(s, present, 3)
-    m = score.detection_metrics(s, beta, present, gt, errors, 3)
-    assert m["recall_at_rho"] == 0.5 and m["recall_at_rho_ci"] == (0.0, 1.0)
+    """Demo 0's three bad subtasks are all removed, demo 1's four all kept. Resampling the two demos
+    gives recall 1, 3/7 or 0 (1/4, 1/2, 1/4), so the 95% interval is exactly [0, 1]; resampling
+    the seven bad subtasks one by one would rarely draw recall 0 ((4/7)^7 < 2.5 %). Demo 0 also has
+    an unlabelled subtask that is removed: it must count in neither precision nor recall."""
+    gt = np.zeros((2, 4), int)
+    gt[0, 3] = -1                                                  # never attempted: unlabelled
+    present = np.ones((2, 4), bool)
+    s = np.array([[3.0, 2.0, 1.0, 5.0], [0.3, 0.2, 0.1, 0.0]])
+    errors = [["drop"] * 3 + [""], ["drop"] * 4]
+    beta = score.top_rho_beta(s, present, 4)                       # removes demo 0's four, the unlabelled one too
+    m = score.detection_metrics(s, beta, present, gt, errors, 4)
+    assert m["recall_at_rho"] == pytest.approx(3 / 7)
+    # demo 0 alone: 3/3; demo 1 alone: 0/4; both: 3/7 (or 6/10, 3/7 ...): the interval spans 0 to 1
+    assert m["recall_at_rho_ci"] == (0.0, 1.0)
     assert m["auroc"] is None and m["auroc_ci"] is None         # no good subtask: no AUROC
-    gt2 = np.array([[0, 0, 1], [1, 1, 1]])                         # scores separate bad from good perfectly
-    m = score.detection_metrics(s, beta, present, gt2, errors, 3)
+    gt2 = np.array([[0, 0, 1, -1], [1, 1, 1, 1]])                  # scores separate bad from good perfectly
+    m = score.detection_metrics(s, beta, present, gt2, errors, 4)
     assert m["auroc"] == 1.0 and m["auroc_ci"] == (1.0, 1.0)
     # every removal is in demo 0 (2 bad of 3): a resample holding demo 0 has precision 2/3, one
     # without it removes nothing and is left out, so the interval is the point
@@ -314,8 +318,9 @@ def test_summarize_detection_tabulates_every_method_with_recall_by_kind(score, t
         return dict(rho=3, n_present=12, n_labelled=10, n_bad=4, n_removed=removed, true_positives=2, auroc=auroc,
                     precision_at_rho=p, recall_at_rho=r,
                     recall_per_error_kind={k: dict(removed=a, total=b, recall=a / b) for k, (a, b) in kinds.items()})
-    (tmp_path / "detect_gib.json").write_text(json.dumps(detect(0.9, 2 / 3, 0.5, 3, {"dropped": (2, 2),
-                                                                                     "hesitation": (0, 2)})))
+    gib = detect(0.9, 2 / 3, 0.5, 3, {"dropped": (2, 2), "hesitation": (0, 2)})
+    gib.update(auroc_ci=[0.8, 0.95], precision_at_rho_ci=[0.5, 1.0], recall_at_rho_ci=None)  # 04's interval keys
+    (tmp_path / "detect_gib.json").write_text(json.dumps(gib))
     (tmp_path / "detect_all.json").write_text(json.dumps(detect(0.5, None, 0.0, 0, {"dropped": (0, 2)})))
     (tmp_path / "detect_gib_rho10.json").write_text("{}")  # a rho-sweep file: not one of the methods, ignored
     score.main(score.build_parser().parse_args(["--summarize", str(tmp_path)]))
@@ -324,7 +329,7 @@ def test_summarize_detection_tabulates_every_method_with_recall_by_kind(score, t
     assert table[0] == ("| method | rho | subtask AUROC | precision at rho | recall at rho | removed | dropped "
                         "| hesitation |")
     assert table[1] == "| All data | – | 0.500 | – | 0.000 | 0 | 0/2 | – |"  # baselines first; All ignores rho; a kind absent: –
-    assert table[2] == "| GiB (Eq. 4-6) | 3 | 0.900 | 0.667 | 0.500 | 3 | 2/2 | 0/2 |"
+    assert table[2] == "| GiB (Eq. 4-6) | 3 | 0.900 [0.800, 0.950] | 0.667 [0.500, 1.000] | 0.500 | 3 | 2/2 | 0/2 |"
     assert len(table) == 3
 
 
