@@ -466,50 +466,43 @@ def step_weights(beta, B, starts, ends):
 # detection metrics against the HDF5's ground truth
 # ----------------------------------------------------------------------------
 def detection_metrics(scores, beta, present, gt_good, gt_errors, rho):
-    """AUROC of scores vs bad subtasks, precision and recall of beta = 0 (at rho), recall per error kind.
+    """AUROC of scores vs bad subtasks, precision and recall of beta = 0 (at rho), recall per error kind,
+    and a 95% interval for each of the three (gib.stats.demo_bootstrap: the demos resampled).
 
     Only subtasks that are present in the segmentation and have a label (gt 0 or 1) count.
     """
-    from sklearn.metrics import roc_auc_score
-
     labelled = present & (gt_good >= 0)
     bad = labelled & (gt_good == 0)
     removed = present & (beta == 0)
-    y, s = bad[labelled].astype(int), scores[labelled]
-    ok = np.isfinite(s)
-    auroc = float(roc_auc_score(y[ok], s[ok])) if ok.any() and 0 < y[ok].sum() < ok.sum() else None
-    tp = int((removed & bad).sum())
-    n_removed_labelled = int((removed & labelled).sum())
+    finite = labelled & np.isfinite(scores)
+    hit, removed_labelled = removed & bad, removed & labelled
+
+    # each statistic on the demos idx: all of them for the value, resampled ones for its interval
+    def auroc_of(idx):
+        return stats_auroc(bad[idx][finite[idx]], scores[idx][finite[idx]])
+
+    def precision_of(idx):
+        n = removed_labelled[idx].sum()
+        return float(hit[idx].sum() / n) if n else None
+
+    def recall_of(idx):
+        n = bad[idx].sum()
+        return float(hit[idx].sum() / n) if n else None
+
     per_kind = defaultdict(lambda: [0, 0])
     for i, j in zip(*np.nonzero(bad)):
         kind = gt_errors[i][j] or "unnamed"
         per_kind[kind][0] += int(removed[i, j])
         per_kind[kind][1] += 1
-    # 95% intervals: the demos resampled with replacement (gib.stats.demo_bootstrap)
-    finite = labelled & np.isfinite(scores)
-    hit, kept_out = removed & bad, removed & labelled
-
-    def auroc_of(idx):
-        return stats_auroc(bad[idx][finite[idx]], scores[idx][finite[idx]])
-
-    def precision_of(idx):
-        n = kept_out[idx].sum()
-        return hit[idx].sum() / n if n else None
-
-    def recall_of(idx):
-        n = bad[idx].sum()
-        return hit[idx].sum() / n if n else None
-
-    ci = {name: demo_bootstrap(f, len(scores)) for name, f in
-          (("auroc_ci", auroc_of), ("precision_at_rho_ci", precision_of), ("recall_at_rho_ci", recall_of))}
-    return dict(
-        rho=int(rho), n_present=int(present.sum()), n_labelled=int(labelled.sum()), n_bad=int(bad.sum()),
-        n_removed=int(removed.sum()), true_positives=tp, auroc=auroc,
-        precision_at_rho=tp / n_removed_labelled if n_removed_labelled else None,
-        recall_at_rho=tp / int(bad.sum()) if bad.any() else None,
-        **ci, ci="95% bootstrap over demos, 2000 resamples",
-        recall_per_error_kind={k: dict(removed=v[0], total=v[1], recall=v[0] / v[1]) for k, v in sorted(per_kind.items())},
-    )
+    every = np.arange(len(scores))
+    out = dict(rho=int(rho), n_present=int(present.sum()), n_labelled=int(labelled.sum()), n_bad=int(bad.sum()),
+               n_removed=int(removed.sum()), true_positives=int(hit.sum()))
+    for name, stat in (("auroc", auroc_of), ("precision_at_rho", precision_of), ("recall_at_rho", recall_of)):
+        out[name], out[name + "_ci"] = stat(every), demo_bootstrap(stat, len(scores))
+    out["ci"] = "95% bootstrap over demos, 2000 resamples"
+    out["recall_per_error_kind"] = {k: dict(removed=v[0], total=v[1], recall=v[0] / v[1])
+                                    for k, v in sorted(per_kind.items())}
+    return out
 
 
 def with_ci(m, key) -> str:

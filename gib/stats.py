@@ -63,8 +63,9 @@ def demo_bootstrap(stat, n_demos: int, n_boot: int = 2000, seed: int = 0, level:
     indices with replacement and evaluates stat(idx). Demos, not subtasks, are resampled, since a
     demo's subtasks share one user and one BED weight. The scores behind stat stay fixed, so the
     interval is the precision of this collection's measurement, not the spread over BED seeds or
-    collections; a percentile interval of a rate at 0 or 1 has zero width. Replicates where stat is None (no bad
-    subtask drawn, say) are left out; None if more than half are. Returns (low, high) or None."""
+    collections; a percentile interval of a rate at 0 or 1 has zero width. Replicates where stat
+    is None (no bad subtask drawn, say) are left out; None if more than half are.
+    Returns (low, high) or None."""
     rng = np.random.default_rng(seed)
     reps = [stat(rng.integers(0, n_demos, n_demos)) for _ in range(n_boot)]
     reps = np.array([r for r in reps if r is not None], float)

@@ -69,20 +69,17 @@ def main(folders):
         oos, ref = sc.out_of_sample_scores(x.z, x.B, x.w_binary, x.starts, V.COND_MAX, P["aggregate"], P["phases"],
                                            P["fit"], 0, scored)
         S = np.where(x.present, scored[1], -np.inf)
-        _, lab, bad = C.labels(x)
         for name, rule in RULES.items():
             tol = np.array([rule(oos[ref[:, j], j]) if ref[:, j].any() else np.inf for j in range(x.B.shape[1])])
             rho = int(((oos > tol[None, :]) & x.present).sum())
-            rem = x.present & (sc.top_rho_beta(S, x.present, rho) == 0)
-            tp = int((rem & bad).sum())
-            prec = tp / max(1, int((rem & lab).sum())); rec = tp / bad.sum()  # noqa: E702
+            beta = sc.top_rho_beta(S, x.present, rho)                                      # Eq. (2)
+            m = sc.detection_metrics(S, beta, x.present, x.gt_good, x.gt_errors, rho)   # 04's own metrics
+            prec, rec = m["precision_at_rho"] or 0.0, m["recall_at_rho"]
             f1 = 2 * prec * rec / max(1e-12, prec + rec)
-            kind = {}
-            for i, j in zip(*np.nonzero(bad)):
-                e = x.gt_errors[i][j]; kind.setdefault(e, [0, 0]); kind[e][0] += int(rem[i, j]); kind[e][1] += 1  # noqa: E702
-            pc, he = kind.get("partial_close", [0, 0]), kind.get("hesitation", [0, 0])
-            print(f"| {D.rstrip('/').split('/')[-1]} | {sub} | {name} | {rho} | {int(bad.sum())} | {prec:.3f} | {rec:.3f} | "
-                  f"{f1:.3f} | {pc[0]}/{pc[1]} | {he[0]}/{he[1]} | {' / '.join(f'{t:.0f}' for t in tol)} |", flush=True)
+            pc, he = (m["recall_per_error_kind"].get(k, dict(removed=0, total=0)) for k in ("partial_close", "hesitation"))
+            print(f"| {D.rstrip('/').split('/')[-1]} | {sub} | {name} | {rho} | {m['n_bad']} | {prec:.3f} | {rec:.3f} | "
+                  f"{f1:.3f} | {pc['removed']}/{pc['total']} | {he['removed']}/{he['total']} | "
+                  f"{' / '.join(f'{t:.0f}' for t in tol)} |", flush=True)
 
 
 if __name__ == "__main__":
