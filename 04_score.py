@@ -17,6 +17,10 @@ AUROC from 0.86-0.91 to 0.97-0.99 and finds the partial closes, the error that c
 policy most, which the paper's scoring misses; on held-out expert-rich collections, whose
 w = 1 set is clean, it is worse (0.85-0.97 against 0.97-0.98).
 
+--bed-pool (NOT the paper; README "Pooling BED runs") pools GiB's scores and --rho auto's count
+over several BED runs of the same demos (02_bed.py with other seeds): which bad subtasks GiB finds
+depends on BED's seed where BED must keep demos with errors.
+
 --method picks the mask (all applied the same way, as in the paper):
   gib             Eq. 4-6 + Eq. 2 (this file).
   all             keep every subtask ("All data").
@@ -36,7 +40,8 @@ Conventions (see "Deviation" comments):
   - step_weight[t] is the beta of the subtask step t belongs to; the segments tile
     every demo, so every step has exactly one.
 
-Reads:  data/demos.hdf5 (01_collect.py), data/bed.npz (02_bed.py), data/segments.npz (03_segment.py)
+Reads:  data/demos.hdf5 (01_collect.py), data/bed.npz (02_bed.py), data/segments.npz (03_segment.py),
+        and with --bed-pool more BED runs (e.g. data/bed_s1.npz, data/bed_s2.npz: 02 --seed 1, 2)
 Writes: data/mask_<method>.npz  demo_names (N,) str, scores (N,k) float32 (higher = worse,
                                 NaN where absent), beta (N,k) int8, step_weight (sum T_i,) float32,
                                 episode_ends (N,) int64, d (sum T_i,) float32 (per-step
@@ -306,10 +311,52 @@ def label_free_rho(z, B, w_binary, starts, present, cond_max, n_mad=3.0, aggrega
     """
     out_of_sample, reference = out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate, phases,
                                                     fit, seed, scored)
-    tol = np.array([hampel_tolerance(out_of_sample[reference[:, j], j], n_mad) if reference[:, j].any()
-                    else np.inf for j in range(B.shape[1])])
+    tol = hampel_tolerances(out_of_sample, reference, n_mad)
     rho = int(((out_of_sample > tol[None, :]) & present).sum())
     return rho, tol
+
+
+def hampel_tolerances(out_of_sample, reference, n_mad=3.0) -> np.ndarray:
+    """(k,) each subtask's tolerance: hampel_tolerance of its reference demos' out-of-sample scores
+    (inf where it has none)."""
+    return np.array([hampel_tolerance(out_of_sample[reference[:, j], j], n_mad) if reference[:, j].any()
+                     else np.inf for j in range(reference.shape[1])])
+
+
+# ----------------------------------------------------------------------------
+# GiB pooled over BED runs (--bed-pool; not the paper)
+# ----------------------------------------------------------------------------
+def pooled_scores(runs, B, starts, present, cond_max, n_mad=3.0, aggregate="mean", phases=1, fit="sample",
+                  seed=0):
+    """GiB's subtask scores and --rho auto's count, pooled over R BED runs of the same demos.
+
+    Deviation (--bed-pool, not the paper, which trains BED once). BED's w and phi change with its
+    seed, and with them which bad subtasks GiB finds: on the default crowd collection 5, 11 and 15
+    of the 15 partial closes at BED seeds 0, 1 and 2. Each run r (its latents z_r and w = 1 set)
+    gives Eq. 4-6 scores S_r and label_free_rho's out-of-sample scores O_r and tolerances tau_r.
+    rho counts the present subtasks whose mean over r of log(O_r / tau_r) is above 0 (each run's
+    tolerance puts its scores on one scale): with one run, exactly --rho auto's count. Eq. 2 then
+    removes the rho subtasks of highest pooled score, the geometric mean over r of S_r[i, j] (in
+    the scores' own unit; with one run, the paper's score). Chosen on held-out crowd collections
+    101-106 (README "Pooling BED runs").
+
+    runs: [(label, z_r, w_binary_r, scored_r or None)], scored_r gib_scores' result for run r.
+    Returns (scores (N, k), rho, tau (R, k)).
+    """
+    log_S, log_O, taus = [], [], []
+    for label, z, w_binary, scored in runs:
+        scored = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
+        O, reference = out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed, scored)
+        tau = hampel_tolerances(O, reference, n_mad)
+        if not np.all(np.isfinite(tau) & (tau > 0)):
+            raise UserError(f"{label}: BED kept fewer than 3 demos with some subtask (w = 1 demos: "
+                            f"{int(np.sum(w_binary))}), so it has no tolerance to pool: drop --bed-pool or raise --m")
+        log_S.append(np.log(np.maximum(scored[1], 1e-300)))
+        log_O.append(np.log(np.maximum(O, 1e-300) / tau[None, :]))
+        taus.append(tau)
+    scores = np.exp(np.mean(log_S, axis=0))
+    rho = int(((np.mean(log_O, axis=0) > 0) & present).sum())
+    return scores, rho, np.array(taus)
 
 
 # ----------------------------------------------------------------------------
@@ -333,6 +380,7 @@ class Inputs:
     gt_good: np.ndarray    # (N, k) 1 good, 0 bad, -1 never attempted (all -1 without ground truth)
     gt_errors: list        # (N, k) error kind names, "" where none
     cache: dict = field(default_factory=dict)   # gib_scored's results
+    pool: list = field(default_factory=list)    # --bed-pool: [(path, z, w_binary)] of the other BED runs
 
 
 SCORINGS = {  # --scoring: GiB's subtask scoring, as a preset of --phases, --fit and --aggregate
@@ -360,18 +408,32 @@ def gib_scored(x: Inputs, args):
     return x.cache[key]
 
 
+def gib_pooled(x: Inputs, args):
+    """pooled_scores over --bed and --bed-pool, computed once per run: (scores, rho, tau)."""
+    key = ("pooled", args.phases, args.fit, args.aggregate, args.cond_max, args.seed)
+    if key not in x.cache:
+        runs = [(args.bed, x.z, x.w_binary, gib_scored(x, args))] + [(p, z, wb, None) for p, z, wb in x.pool]
+        x.cache[key] = pooled_scores(runs, x.B, x.starts, x.present, args.cond_max, aggregate=args.aggregate,
+                                     phases=args.phases, fit=args.fit, seed=args.seed)
+    return x.cache[key]
+
+
 def mask_gib(x: Inputs, args):
-    """GiB: Eq. 4-6 on BED's latents, then Eq. 2's top-rho cut."""
+    """GiB: Eq. 4-6 on BED's latents, then Eq. 2's top-rho cut (on the pooled scores with --bed-pool)."""
     d, scores, gaussians = gib_scored(x, args)
+    own_scores = scores
+    if x.pool:
+        scores = gib_pooled(x, args)[0]
     beta = top_rho_beta(scores, x.present, args.rho)                          # Eq. (2)
     print(f"GiB ({args.scoring_label}): Gaussians from the {int(x.w_binary.sum())}/{len(x.names)} demos "
-          f"with w = 1 (latent size {x.z.shape[1]})")
+          f"with w = 1 (latent size {x.z.shape[1]})" + (f"; pooled with {len(x.pool)} more BED runs, w = 1 demos "
+          + ", ".join(str(int(wb.sum())) for _, _, wb in x.pool) if x.pool else ""))
     for j, per_phase in enumerate(gaussians):
         for b, g in enumerate(per_phase):
             where = x.subtask_names[j] + (f" {b + 1}/{len(per_phase)}" if len(per_phase) > 1 else "")
             print(f"  {where:<12} |X^j| = {g['n']:>6}  cond(Sigma^j) = {g['cond']:.3g}  "
                   f"eigenvalues floored: {g['n_floored']} {g['note']}")
-    return dict(scores=scores, beta=beta, d=d, gaussians=gaussians)
+    return dict(scores=scores, beta=beta, d=d, gaussians=gaussians, own_scores=own_scores)
 
 
 def mask_all(x: Inputs, args):
@@ -606,6 +668,24 @@ def load_inputs(args) -> Inputs:
         gt_errors=[list(dm["gt_errors"] or [""] * k) for dm in demos] if has_gt else [[""] * k] * N)
 
 
+def load_pool(args, x: Inputs) -> list:
+    """--bed-pool's BED runs, each checked as --bed is, and against --bed's demos: [(path, z, w_binary)]."""
+    pool = []
+    for path in args.bed_pool or []:
+        if Path(path).resolve() == Path(args.bed).resolve() or any(Path(path).resolve() == Path(p).resolve() for p, _, _ in pool):
+            raise UserError(f"--bed-pool {path} is given twice (or is --bed itself): pool different BED runs")
+        bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
+        check_bed_pair_of(path, bed)
+        if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
+            raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
+        check_demo_names(x.names, bed["demo_names"], args.data, path)
+        if (len(bed["episode_ends"]) != len(x.ends) or np.any(bed["episode_ends"] != x.ends)
+                or len(bed["z"]) != x.ends[-1]):
+            raise UserError(f"{path} latents do not match the demo lengths in {args.data}: rerun 02_bed.py")
+        pool.append((str(path), np.asarray(bed["z"], dtype=np.float64), np.asarray(bed["w_binary"]).astype(int)))
+    return pool
+
+
 def check_bed_pair_of(bed_path, bed):
     """Where 02's checkpoint lies beside --bed, it must come from the same run as --bed (run id).
     Without it the latents alone are used (a bed.npz made by other means has no checkpoint)."""
@@ -642,6 +722,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "recall of each error kind) into DIR/detection.md")
     p.add_argument("--data", default="data/demos.hdf5", help="demonstrations (01_collect.py)")
     p.add_argument("--bed", default="data/bed.npz", help="BED latents z and weights w (02_bed.py)")
+    p.add_argument("--bed-pool", nargs="+", metavar="BED", default=None,
+                   help="gib and --rho auto: more BED runs of the same demos (02_bed.py with other --seed); "
+                        "GiB's scores and rho are pooled over --bed and these (pooled_scores; NOT the paper, "
+                        "README 'Pooling BED runs'; the Makefile's crowd pools seeds 0, 1, 2). The other "
+                        "methods and the figures' latents use --bed")
     p.add_argument("--segments", default="data/segments.npz", help="subtask bounds (03_segment.py)")
     p.add_argument("--out", default=None, help="output mask; default data/mask_<method>.npz")
     p.add_argument("--detect-out", default=None,
@@ -684,16 +769,20 @@ def save_figures(fig_dir: Path, x: Inputs, m: dict, args, metrics):
     scores, beta = m["scores"], m["beta"]
     score_label = {"mean": "mean Mahalanobis d", "p90": "90th percentile of Mahalanobis d",
                    "sum": "sum of d / median good length"}[args.aggregate]
+    pool = f", {1 + len(x.pool)} BED runs pooled" if x.pool else ""
     plot_scores_ranked(fig_dir / "scores_ranked.png", scores, beta, x.present, x.gt_good, x.subtask_names,
-                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring})", score_label)
+                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring}{pool})",
+                       score_label + (" (geometric mean of the runs)" if x.pool else ""))
     plot_latent_pca(fig_dir / "latent_pca.png", x.z, x.B, x.starts, x.gt_good, m["gaussians"], x.subtask_names,
                     args.cond_max, step_phase=step_phases(x.B, x.starts, args.phases))
     ranked = np.sort(scores[x.present])[::-1]
     cut = float((ranked[args.rho - 1] + ranked[args.rho]) / 2) if 0 < args.rho < len(ranked) else None
+    # with --bed-pool, d and the scores drawn over it are --bed's run alone (beta is the pool's), so no cut line
+    d_scores, cut = (m["own_scores"], None) if x.pool else (scores, cut)
     for i in pick_plot_demos(args.plot_demos, x.names, scores, x.gt_good, x.operators):
         plot_mahalanobis_demo(fig_dir / f"mahalanobis_{x.names[i]}.png", x.names[i], i, m["d"], x.B, x.starts,
-                              scores, beta, x.gt_good, x.gt_errors, x.subtask_names, x.operators[i], cut,
-                              score_label=score_label)
+                              d_scores, beta, x.gt_good, x.gt_errors, x.subtask_names, x.operators[i], cut,
+                              score_label=score_label + (" of --bed's run; beta from the pool" if x.pool else ""))
     print(f"wrote figures in {fig_dir}/: scores_ranked.png, latent_pca.png, mahalanobis_<demo>.png")
 
 
@@ -724,16 +813,26 @@ def main(args):
     figs = Path(args.figures) if args.figures and args.method == "gib" else None
     pt = Path(args.bed).with_suffix(".pt")
     check_paths({"--data": args.data, "--bed": args.bed, "--segments": args.segments,
-                 "the checkpoint beside --bed": pt if pt.is_file() else None},
+                 "the checkpoint beside --bed": pt if pt.is_file() else None,
+                 **{f"--bed-pool {p}": p for p in args.bed_pool or []}},
                 {"--out": out, "--detect-out": detect_out, "--figures scores_ranked.png": figs and figs / "scores_ranked.png",
                  "--figures latent_pca.png": figs and figs / "latent_pca.png"})
     seed_everything(args.seed)
 
     x = load_inputs(args)
+    x.pool = load_pool(args, x)
+    if x.pool:
+        args.scoring_label += f", pooled over {1 + len(x.pool)} BED runs"
     N, k = x.present.shape
     n_present = int(x.present.sum())
     rho_was_auto = args.rho == "auto"
-    if rho_was_auto:  # the same rule for every method, so masks of one data set share their rho
+    if rho_was_auto and x.pool:  # pooled_scores' count: present subtasks above their tolerance on average
+        _, args.rho, tau = gib_pooled(x, args)
+        print(f"--rho auto ({args.scoring_label}): rho = {args.rho} (present subtasks whose out-of-sample "
+              f"score is above their tolerance on average over the runs, mean log(score / tolerance) > 0; "
+              f"tolerances per run: " + "; ".join(", ".join(f"{n} {t:.2f}" for n, t in zip(x.subtask_names, row))
+                                                  for row in tau) + ")")
+    elif rho_was_auto:  # the same rule for every method, so masks of one data set share their rho
         scored = gib_scored(x, args)
         args.rho, tol = label_free_rho(x.z, x.B, x.w_binary, x.starts, x.present, args.cond_max,
                                        aggregate=args.aggregate, phases=args.phases, fit=args.fit, seed=args.seed,

@@ -59,6 +59,13 @@ SCORING ?= $(if $(filter crowd,$(CONFIG)),robust,paper)
 # uses 0.3, the expert-rich set 02's default 0.5; each chosen on held-out collections of its config
 # by GiB's mean F1 at the label-free rho (README "BED's m"), never from the labels of the data scored.
 BED_M ?= $(if $(filter crowd,$(CONFIG)),0.3,0.5)
+# BED_POOL: the other BED seeds whose runs GiB pools with seed 0's (04 --bed-pool; README "Pooling
+# BED runs"). The crowd pools seeds 0, 1 and 2: there BED's seed decides which partial closes GiB
+# finds. The expert-rich set uses seed 0 alone. Chosen on held-out crowd collections 101-106 by
+# GiB's mean F1 at the label-free rho, never from the labels of the data scored.
+BED_POOL ?= $(if $(filter crowd,$(CONFIG)),1 2,)
+POOL_FILES := $(foreach s,$(BED_POOL),$(P)data/bed_s$(s).npz)
+POOL_FLAG := $(if $(BED_POOL),--bed-pool $(POOL_FILES))
 
 # ---- the pipeline ---------------------------------------------------------
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
@@ -72,12 +79,15 @@ FORCE:
 $(P)data/bed.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0 --m $(BED_M) --figures $(FIG)
 
+$(P)data/bed_s%.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
+	$(PY) 02_bed.py --data $< --out $@ --seed $* --m $(BED_M) --figures ""
+
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
 
-$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py gib/baselines.py
+$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/segments.npz 04_score.py gib/baselines.py
 	$(PY) 04_score.py --method $* --rho $(RHO) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
-	    --segments $(P)data/segments.npz --figures $(FIG) --out $@
+	    $(POOL_FLAG) --segments $(P)data/segments.npz --figures $(FIG) --out $@
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
@@ -104,8 +114,8 @@ reproduce: $(VENV)/.installed
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
-$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py
-	$(PY) 04_score.py --method gib --rho $(1) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
+$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/segments.npz 04_score.py
+	$(PY) 04_score.py --method gib --rho $(1) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz $(POOL_FLAG) --segments $(P)data/segments.npz \
 	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
 endef
 define RHO_RULES

@@ -576,7 +576,8 @@ def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipel
 
 
 def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
-    """make's 04 calls pass --scoring: robust for CONFIG=crowd, the paper's for the expert-rich default
+    """make's 04 calls pass --scoring: robust for CONFIG=crowd, the paper's for the expert-rich default;
+    the crowd's pool BED seeds 1 and 2 with seed 0's run (--bed-pool), the expert-rich set's do not
     (a dry run, nothing is built)."""
     import shutil
     import subprocess
@@ -585,15 +586,22 @@ def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
 
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
-    for config, target, want in (("crowd", "crowd/data/mask_gib.npz", "robust"),
-                                 ("expert-rich", "data/mask_gib.npz", "paper")):
+    for config, target, want, pool in (("crowd", "crowd/data/mask_gib.npz", "robust",
+                                        ["crowd/data/bed_s1.npz", "crowd/data/bed_s2.npz"]),
+                                       ("expert-rich", "data/mask_gib.npz", "paper", None)):
         out = subprocess.run(["make", "-n", "-B", "-C", str(ROOT), f"CONFIG={config}", target],
                              capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
-        line = [x for x in out.stdout.splitlines() if "04_score.py --method gib" in x]
+        line = [x for x in out.stdout.replace("\\\n", " ").splitlines() if "04_score.py --method gib" in x]
         assert len(line) == 1, out.stdout
         args = line[0].split()
         assert args[args.index("--scoring") + 1] == want, line[0]
+        if pool is None:
+            assert "--bed-pool" not in args, line[0]
+        else:
+            assert args[args.index("--bed-pool") + 1:args.index("--bed-pool") + 3] == pool, line[0]
+            seeds = [x for x in out.stdout.splitlines() if "02_bed.py" in x and "bed_s" in x]
+            assert [x.split("--seed")[1].split()[0] for x in seeds] == ["1", "2"], out.stdout
 
 
 def test_label_free_rho_per_phase_leave_one_out_matches_an_independent_computation(score):
@@ -657,3 +665,67 @@ def test_hampel_tolerance_is_median_plus_three_normal_scaled_mads(score):
     expect = np.median(s) + 3 * median_abs_deviation(s, scale="normal")
     assert score.hampel_tolerance(s) == pytest.approx(expect, rel=1e-4)
     assert score.hampel_tolerance(s, 0.0) == pytest.approx(2.75)
+
+
+# ---------------------------------------------------------------- --bed-pool (not the paper)
+def test_pooled_scores_are_the_mean_log_ratio_to_each_runs_tolerance(score):
+    """pooled_scores: the geometric mean over runs of S_r (S_r by Eq. 4-6); rho counts the present
+    subtasks whose mean log(O_r / tau_r) > 0, tau_r label_free_rho's tolerance of run r. With one run,
+    rho is exactly --rho auto's and the score the paper's."""
+    rng = np.random.default_rng(1)
+    N, T, D = 14, 6, 2
+    starts = np.arange(N) * T
+    B = np.tile(np.array([[0, 3], [3, 6]]), (N, 1, 1))
+    present = np.ones((N, 2), bool)
+    runs = []
+    for r, shift in enumerate((8.0, 0.6)):       # run 1 separates the planted demo far less than run 0
+        z = rng.normal(size=(N * T, D))
+        z[12 * T:13 * T] += shift                # demo 12 (w = 0) off in both subtasks
+        z[13 * T + 3:14 * T] += 8.0              # demo 13 (w = 0) off in its second subtask
+        w_binary = np.array([1] * 12 + [0] * 2) if r == 0 else np.array([1] * 11 + [0] * 3)
+        runs.append((f"run{r}", z, w_binary, None))
+    pooled, rho, tau = score.pooled_scores(runs, B, starts, present, 1e6)
+    logs, logo = [], []
+    for (label, z, wb, _), t in zip(runs, tau):
+        rho_r, tol_r = score.label_free_rho(z, B, wb, starts, present, 1e6)
+        np.testing.assert_allclose(t, tol_r, rtol=1e-12)
+        S = score.gib_scores(z, B, wb, starts, 1e6)[1]
+        O, _ = score.out_of_sample_scores(z, B, wb, starts, 1e6)
+        logs.append(np.log(S)); logo.append(np.log(O / tol_r))  # noqa: E702
+        one, rho_one, _ = score.pooled_scores([(label, z, wb, None)], B, starts, present, 1e6)
+        assert rho_one == rho_r                                    # one run: --rho auto's count
+        np.testing.assert_allclose(one, S, rtol=1e-12)
+    np.testing.assert_allclose(pooled, np.sqrt(np.exp(logs[0]) * np.exp(logs[1])), rtol=1e-12)
+    assert rho == int((((logo[0] + logo[1]) / 2) > 0).sum())
+    assert pooled[13, 1] == pooled.max()                           # the far-off subtask ranks first
+
+
+def test_bed_pool_through_main(score, pipeline):
+    """--bed-pool: GiB's mask and --rho auto come from pooled_scores over --bed and the pool; LOF at
+    --rho auto shares that rho; a pooled run that is --bed itself, absent or of other demos is refused."""
+    z1 = synth_bed(pipeline["h5"], pipeline["tmp"] / "bed_s1.npz", seed=1)
+    pool = ["--bed-pool", str(pipeline["tmp"] / "bed_s1.npz")]
+    res, m = run(score, pipeline, "gib", "auto", *pool)
+    bed, seg = np.load(pipeline["bed"]), np.load(pipeline["seg"])
+    starts = np.r_[0, bed["episode_ends"][:-1]]
+    B = seg["bounds"]
+    present = B[:, :, 1] > B[:, :, 0]
+    runs = [("a", bed["z"].astype(np.float64), bed["w_binary"].astype(int), None),
+            ("b", z1.astype(np.float64), bed["w_binary"].astype(int), None)]
+    expect, rho, _ = score.pooled_scores(runs, B, starts, present, 1e6)
+    assert int(m["rho"]) == rho and int((m["beta"] == 0).sum()) == rho
+    np.testing.assert_allclose(m["scores"][present], expect[present], rtol=1e-5)
+    assert "pooled over 2 BED runs" in str(m["scoring"]) and "pooled over 2" in res["metrics"]["scoring"]
+    _, single = run(score, pipeline, "gib", "auto")
+    assert not np.allclose(single["scores"][present], m["scores"][present])
+    _, lm = run(score, pipeline, "lof", "auto", *pool)
+    assert int(lm["rho"]) == rho
+    with pytest.raises(UserError, match="given twice"):
+        run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["bed"]))
+    with pytest.raises(UserError, match="not found: run 02_bed.py"):
+        run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["tmp"] / "nope.npz"))
+    other = dict(np.load(pipeline["tmp"] / "bed_s1.npz"))
+    other["demo_names"] = other["demo_names"][::-1]
+    save_npz(pipeline["tmp"] / "bed_other.npz", **other)
+    with pytest.raises(UserError, match="bed_other.npz"):
+        run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["tmp"] / "bed_other.npz"))

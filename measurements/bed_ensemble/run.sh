@@ -1,0 +1,14 @@
+#!/bin/bash
+# BED seeds 0, 1, 2 at the crowd's m = 0.3 on held-out crowd collections 101-106 (the folders
+# measurements/crowd_m_robust/run.sh writes: WORKDIR/crowd_s<seed>/m0.3, m0.3_bed1, m0.3_bed2), then
+# explore.py compares GiB on one BED seed with GiB on an ensemble of the three. Labels measure only.
+# Usage (repository root): bash measurements/bed_ensemble/run.sh [WORKDIR=/tmp/crowd_m]
+set -e
+W=${1:-/tmp/crowd_m}; PY=.venv/bin/python; export MUJOCO_GL=egl MPLBACKEND=Agg
+for s in 101 102 103 104 105 106; do D=$W/crowd_s$s; mkdir -p $D
+  [ -f $D/demos.hdf5 ] || $PY 01_collect.py --config crowd --seed $s --out $D/demos.hdf5 --figures "" > $D/collect.log
+  [ -f $D/segments.npz ] || $PY 03_segment.py --data $D/demos.hdf5 --out $D/segments.npz --figure "" > $D/seg.log
+  for b in 0 1 2; do O=$D/m0.3$([ $b = 0 ] || echo _bed$b); mkdir -p $O
+    [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed $b --m 0.3 --figures "" > $O/bed.log
+  done
+done
