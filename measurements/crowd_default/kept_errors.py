@@ -2,7 +2,8 @@
 
 For every mask with a trained policy: its full-task success (mean ± std over training seeds, from
 table.md and harm_table.md), the bad subtasks it keeps per error kind, and the good subtasks it
-removes (from detection.md, detection_m0.5.md: BED seed 0, label-free rho). Reads only the committed
+removes (from detection.md, detection_m0.5.md: BED seed 0, label-free rho; detect_pooled/detection.md: the
+three BED runs pooled). Reads only the committed
 tables in this folder, so it reruns anywhere; labels measure only.
 Usage (repository root): .venv/bin/python measurements/crowd_default/kept_errors.py > measurements/crowd_default/kept_errors.md
 """
@@ -20,6 +21,8 @@ DETECTION = {
     "LOF masked": ("detection.md", "LOF (per-subtask mean latent)"),
     "GiB masked": ("detection.md", "GiB [robust: phases 4, fit mcd, aggregate p90]"),
     "GiB masked (m 0.5)": ("detection_m0.5.md", "GiB [robust: phases 4, fit mcd, aggregate p90]"),
+    "GiB masked (pooled)": ("detect_pooled/detection.md",
+                            "GiB [robust: phases 4, fit mcd, aggregate p90, pooled over 3 BED runs]"),
 }
 
 
