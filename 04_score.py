@@ -327,7 +327,7 @@ def hampel_tolerances(out_of_sample, reference, n_mad=3.0) -> np.ndarray:
 # GiB pooled over BED runs (--bed-pool; not the paper)
 # ----------------------------------------------------------------------------
 def pooled_scores(runs, B, starts, present, cond_max, n_mad=3.0, aggregate="mean", phases=1, fit="sample",
-                  seed=0):
+                  seed=0, with_rho=True):
     """GiB's subtask scores and --rho auto's count, pooled over R BED runs of the same demos.
 
     Deviation (--bed-pool, not the paper, which trains BED once). BED's w and phi change with its
@@ -340,22 +340,34 @@ def pooled_scores(runs, B, starts, present, cond_max, n_mad=3.0, aggregate="mean
     the scores' own unit; with one run, the paper's score). Chosen on held-out crowd collections
     101-106 (README "Pooling BED runs").
 
+    A run with no tolerance for subtask j (fewer than 3 of its w = 1 demos have it) abstains from
+    that subtask's mean, as label_free_rho does not count it; a subtask no run has a tolerance for
+    does not count toward rho.
+
     runs: [(label, z_r, w_binary_r, scored_r or None)], scored_r gib_scores' result for run r.
-    Returns (scores (N, k), rho, tau (R, k)).
+    with_rho: False for a fixed --rho (only the scores are needed; no out-of-sample fits).
+    Returns (scores (N, k), rho or None, tau (R, k) or None).
     """
     log_S, log_O, taus = [], [], []
     for label, z, w_binary, scored in runs:
         scored = scored or gib_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed)
-        O, reference = out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed, scored)
-        tau = hampel_tolerances(O, reference, n_mad)
-        if not np.all(np.isfinite(tau) & (tau > 0)):
-            raise UserError(f"{label}: BED kept fewer than 3 demos with some subtask (w = 1 demos: "
-                            f"{int(np.sum(w_binary))}), so it has no tolerance to pool: drop --bed-pool or raise --m")
         log_S.append(np.log(np.maximum(scored[1], 1e-300)))
-        log_O.append(np.log(np.maximum(O, 1e-300) / tau[None, :]))
-        taus.append(tau)
+        if with_rho:
+            O, reference = out_of_sample_scores(z, B, w_binary, starts, cond_max, aggregate, phases, fit, seed,
+                                                scored)
+            tau = hampel_tolerances(O, reference, n_mad)
+            has = np.isfinite(tau) & (tau > 0)                       # this run's subtasks with a tolerance
+            with np.errstate(divide="ignore", invalid="ignore"):
+                log_O.append(np.where(has[None, :], np.log(np.maximum(O, 1e-300) / np.where(has, tau, 1.0)[None, :]),
+                                      np.nan))
+            taus.append(tau)
     scores = np.exp(np.mean(log_S, axis=0))
-    rho = int(((np.mean(log_O, axis=0) > 0) & present).sum())
+    if not with_rho:
+        return scores, None, None
+    log_O = np.array(log_O)                                          # (R, N, k), NaN where a run abstains
+    voting = np.isfinite(log_O)
+    mean_log_O = np.where(voting.any(axis=0), np.nansum(log_O, axis=0) / np.maximum(voting.sum(axis=0), 1), -np.inf)
+    rho = int(((mean_log_O > 0) & present).sum())
     return scores, rho, np.array(taus)
 
 
@@ -408,13 +420,17 @@ def gib_scored(x: Inputs, args):
     return x.cache[key]
 
 
-def gib_pooled(x: Inputs, args):
-    """pooled_scores over --bed and --bed-pool, computed once per run: (scores, rho, tau)."""
-    key = ("pooled", args.phases, args.fit, args.aggregate, args.cond_max, args.seed)
+def gib_pooled(x: Inputs, args, with_rho=True):
+    """pooled_scores over --bed and --bed-pool, computed once per run: (scores, rho, tau); with_rho=False
+    (a fixed --rho) skips the out-of-sample fits, unless --rho auto's pooling already ran."""
+    base = ("pooled", tuple(p for p, _, _ in x.pool), args.phases, args.fit, args.aggregate, args.cond_max, args.seed)
+    if (*base, True) in x.cache:   # --rho auto's pooling holds the scores too
+        return x.cache[(*base, True)]
+    key = (*base, with_rho)
     if key not in x.cache:
         runs = [(args.bed, x.z, x.w_binary, gib_scored(x, args))] + [(p, z, wb, None) for p, z, wb in x.pool]
         x.cache[key] = pooled_scores(runs, x.B, x.starts, x.present, args.cond_max, aggregate=args.aggregate,
-                                     phases=args.phases, fit=args.fit, seed=args.seed)
+                                     phases=args.phases, fit=args.fit, seed=args.seed, with_rho=with_rho)
     return x.cache[key]
 
 
@@ -423,7 +439,7 @@ def mask_gib(x: Inputs, args):
     d, scores, gaussians = gib_scored(x, args)
     own_scores = scores
     if x.pool:
-        scores = gib_pooled(x, args)[0]
+        scores = gib_pooled(x, args, with_rho=False)[0]   # the scores of --rho auto's pooling where it ran
     beta = top_rho_beta(scores, x.present, args.rho)                          # Eq. (2)
     print(f"GiB ({args.scoring_label}): Gaussians from the {int(x.w_binary.sum())}/{len(x.names)} demos "
           f"with w = 1 (latent size {x.z.shape[1]})" + (f"; pooled with {len(x.pool)} more BED runs, w = 1 demos "
@@ -670,11 +686,20 @@ def load_inputs(args) -> Inputs:
 
 def load_pool(args, x: Inputs) -> list:
     """--bed-pool's BED runs, each checked as --bed is, and against --bed's demos: [(path, z, w_binary)]."""
-    pool = []
+    pool, run_ids = [], {}
+    if args.bed_pool:
+        with np.load(args.bed) as primary:
+            if "run_id" in primary:
+                run_ids[str(primary["run_id"])] = str(args.bed)
     for path in args.bed_pool or []:
         if Path(path).resolve() == Path(args.bed).resolve() or any(Path(path).resolve() == Path(p).resolve() for p, _, _ in pool):
             raise UserError(f"--bed-pool {path} is given twice (or is --bed itself): pool different BED runs")
         bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
+        if "run_id" in bed and str(bed["run_id"]) in run_ids:
+            raise UserError(f"--bed-pool {path} is the same BED run as {run_ids[str(bed['run_id'])]} (run_id "
+                            f"{str(bed['run_id'])[:12]}): pool runs of different 02_bed.py --seed")
+        if "run_id" in bed:
+            run_ids[str(bed["run_id"])] = str(path)
         check_bed_pair_of(path, bed)
         if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
             raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
@@ -863,7 +888,8 @@ def main(args):
     if x.has_gt:
         metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
         metrics.update(method=name, data=str(args.data), segments=str(args.segments), mask=out.name,
-                       beta_sha256=beta_digest(beta), scoring=scoring or None)
+                       beta_sha256=beta_digest(beta), scoring=scoring or None, bed=str(args.bed),
+                       bed_pool=[p for p, _, _ in x.pool] if scoring and x.pool else None)
         print_metrics(name, metrics)
     else:
         print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")

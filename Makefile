@@ -64,16 +64,20 @@ BED_M ?= $(if $(filter crowd,$(CONFIG)),0.3,0.5)
 # finds. The expert-rich set uses seed 0 alone. Chosen on held-out crowd collections 101-106 by
 # GiB's mean F1 at the label-free rho, never from the labels of the data scored.
 BED_POOL ?= $(if $(filter crowd,$(CONFIG)),1 2,)
-POOL_FILES := $(foreach s,$(BED_POOL),$(P)data/bed_s$(s).npz)
-POOL_FLAG := $(if $(BED_POOL),--bed-pool $(POOL_FILES))
+POOL_FILES := $(foreach s,$(filter-out 0,$(BED_POOL)),$(P)data/bed_s$(s).npz)
+POOL_FLAG := $(if $(POOL_FILES),--bed-pool $(POOL_FILES))
+.SECONDARY: $(POOL_FILES)
 
 # ---- the pipeline ---------------------------------------------------------
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
 
-# bed_m.txt records BED_M and changes only when it does, so that a new BED_M retrains BED
+# bed_m.txt records BED_M and changes only when it does, so that a new BED_M retrains BED;
+# bed_pool.txt records BED_POOL, so that a new BED_POOL rebuilds the masks
 $(P)data/bed_m.txt: FORCE
 	@mkdir -p $(@D); echo "$(BED_M)" | cmp -s - $@ || echo "$(BED_M)" > $@
+$(P)data/bed_pool.txt: FORCE
+	@mkdir -p $(@D); echo "$(POOL_FILES)" | cmp -s - $@ || echo "$(POOL_FILES)" > $@
 FORCE:
 
 $(P)data/bed.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
@@ -85,7 +89,7 @@ $(P)data/bed_s%.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.p
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
 
-$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/segments.npz 04_score.py gib/baselines.py
+$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/segments.npz 04_score.py gib/baselines.py
 	$(PY) 04_score.py --method $* --rho $(RHO) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
 	    $(POOL_FLAG) --segments $(P)data/segments.npz --figures $(FIG) --out $@
 
@@ -114,7 +118,7 @@ reproduce: $(VENV)/.installed
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
-$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/segments.npz 04_score.py
+$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/segments.npz 04_score.py
 	$(PY) 04_score.py --method gib --rho $(1) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz $(POOL_FLAG) --segments $(P)data/segments.npz \
 	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
 endef

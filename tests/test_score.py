@@ -700,10 +700,40 @@ def test_pooled_scores_are_the_mean_log_ratio_to_each_runs_tolerance(score):
     assert pooled[13, 1] == pooled.max()                           # the far-off subtask ranks first
 
 
+def test_pooled_rho_lets_a_run_without_a_tolerance_abstain(score):
+    """A run with fewer than 3 w = 1 demos in a subtask has no tolerance there: it abstains from that
+    subtask's mean (as label_free_rho does not count it); with a fixed rho no tolerance is computed."""
+    rng = np.random.default_rng(2)
+    N, T, D = 12, 6, 2
+    starts = np.arange(N) * T
+    B = np.tile(np.array([[0, 3], [3, 6]]), (N, 1, 1))
+    B[2:, 1] = [3, 3]                                 # subtask 1 absent after demo 1: only demos 0, 1 have it
+    B[2:, 0] = [0, 6]
+    present = B[:, :, 1] > B[:, :, 0]
+    z = rng.normal(size=(N * T, D))
+    z[11 * T:12 * T] += 8.0                           # demo 11 (w = 0) far off in subtask 0
+    wb = np.array([1] * 8 + [0] * 4)
+    z2 = z + rng.normal(0, 0.01, z.shape)
+    rho_1, tol_1 = score.label_free_rho(z, B, wb, starts, present, 1e6)
+    assert np.isinf(tol_1[1]) and np.isfinite(tol_1[0])
+    _, rho, tau = score.pooled_scores([("a", z, wb, None), ("b", z2, wb, None)], B, starts, present, 1e6)
+    assert np.isinf(tau[:, 1]).all() and rho == rho_1 and rho >= 1
+    S, none_rho, none_tau = score.pooled_scores([("a", z, wb, None)], B, starts, present, 1e6, with_rho=False)
+    assert none_rho is None and none_tau is None
+    np.testing.assert_allclose(S[present], score.gib_scores(z, B, wb, starts, 1e6)[1][present], rtol=1e-12)
+
+
 def test_bed_pool_through_main(score, pipeline):
-    """--bed-pool: GiB's mask and --rho auto come from pooled_scores over --bed and the pool; LOF at
-    --rho auto shares that rho; a pooled run that is --bed itself, absent or of other demos is refused."""
-    z1 = synth_bed(pipeline["h5"], pipeline["tmp"] / "bed_s1.npz", seed=1)
+    """--bed-pool: GiB's mask and --rho auto come from pooled_scores over --bed and the pool (each run with
+    its own w); LOF at --rho auto shares that rho; a fixed --rho ranks by the pooled scores; a pooled run that
+    is --bed itself, given twice, the same run under another name, absent, the output, or of other demos is
+    refused."""
+    import json
+
+    D = load_demos(pipeline["h5"])
+    wb1 = np.array([1 if dm["operator"] == "expert" else 0 for dm in D["demos"]], np.int8)
+    wb1[np.flatnonzero(wb1)[0]] = 0                   # the pooled run keeps one expert demo fewer
+    z1 = synth_bed(pipeline["h5"], pipeline["tmp"] / "bed_s1.npz", seed=1, w_binary=wb1)
     pool = ["--bed-pool", str(pipeline["tmp"] / "bed_s1.npz")]
     res, m = run(score, pipeline, "gib", "auto", *pool)
     bed, seg = np.load(pipeline["bed"]), np.load(pipeline["seg"])
@@ -711,19 +741,40 @@ def test_bed_pool_through_main(score, pipeline):
     B = seg["bounds"]
     present = B[:, :, 1] > B[:, :, 0]
     runs = [("a", bed["z"].astype(np.float64), bed["w_binary"].astype(int), None),
-            ("b", z1.astype(np.float64), bed["w_binary"].astype(int), None)]
+            ("b", z1.astype(np.float64), wb1.astype(int), None)]
     expect, rho, _ = score.pooled_scores(runs, B, starts, present, 1e6)
     assert int(m["rho"]) == rho and int((m["beta"] == 0).sum()) == rho
     np.testing.assert_allclose(m["scores"][present], expect[present], rtol=1e-5)
+    wrong, _, _ = score.pooled_scores([runs[0], ("b", runs[1][1], runs[0][2], None)], B, starts, present, 1e6)
+    assert not np.allclose(wrong[present], expect[present])   # the pool's own w matters
     assert "pooled over 2 BED runs" in str(m["scoring"]) and "pooled over 2" in res["metrics"]["scoring"]
+    detect = json.loads((pipeline["tmp"] / "detect_gib.json").read_text())
+    assert detect["bed_pool"] == [str(pipeline["tmp"] / "bed_s1.npz")]
     _, single = run(score, pipeline, "gib", "auto")
     assert not np.allclose(single["scores"][present], m["scores"][present])
     _, lm = run(score, pipeline, "lof", "auto", *pool)
     assert int(lm["rho"]) == rho
+    _, fixed = run(score, pipeline, "gib", 2, *pool)
+    np.testing.assert_array_equal(fixed["beta"], score.top_rho_beta(np.where(present, expect, -np.inf), present, 2))
+    s1 = str(pipeline["tmp"] / "bed_s1.npz")
     with pytest.raises(UserError, match="given twice"):
         run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["bed"]))
+    with pytest.raises(UserError, match="given twice"):
+        run(score, pipeline, "gib", "auto", "--bed-pool", s1, s1)
+    same = dict(np.load(pipeline["bed"]))
+    same["run_id"] = np.array("run-a")
+    save_npz(pipeline["tmp"] / "bed_a.npz", **same)
+    save_npz(pipeline["tmp"] / "bed_a_copy.npz", **same)
+    with pytest.raises(UserError, match="is the same BED run as"):
+        out = pipeline["tmp"] / "mask_x.npz"
+        score.main(score.build_parser().parse_args([
+            "--method", "gib", "--rho", "auto", "--data", str(pipeline["h5"]), "--bed", str(pipeline["tmp"] / "bed_a.npz"),
+            "--bed-pool", str(pipeline["tmp"] / "bed_a_copy.npz"), "--segments", str(pipeline["seg"]),
+            "--out", str(out), "--figures", ""]))
     with pytest.raises(UserError, match="not found: run 02_bed.py"):
         run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["tmp"] / "nope.npz"))
+    with pytest.raises(UserError, match="bed-pool"):
+        run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["tmp"] / "mask_gib.npz"))
     other = dict(np.load(pipeline["tmp"] / "bed_s1.npz"))
     other["demo_names"] = other["demo_names"][::-1]
     save_npz(pipeline["tmp"] / "bed_other.npz", **other)

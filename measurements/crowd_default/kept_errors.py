@@ -70,8 +70,9 @@ def main():
         kinds = kinds or list(kept)
         out.append((label, r[full], r[per_seed], kept, good_removed))
     print("What each mask keeps, beside its policy's full-task success (crowd default, collection 0; "
-          "detection at BED seed 0, the label-free rho; 76 good subtasks labelled). Made by kept_errors.py "
-          "from table.md, harm_table.md, detection.md and detection_m0.5.md.\n")
+          "detection at BED seed 0, the label-free rho, or with the three BED runs pooled for '(pooled)'; 76 good "
+          "subtasks labelled). Made by kept_errors.py from table.md, harm_table.md, detection.md, "
+          "detection_m0.5.md and detect_pooled/detection.md.\n")
     print("| mask | full task | per seed | " + " | ".join(f"{k} kept" for k in kinds)
           + " | bad kept | good removed |")
     print("|---|---|---|" + "---|" * len(kinds) + "---|---|")
