@@ -532,7 +532,8 @@ def plot_success(agg, names, path, eps, labels, paired_difference, ref="gib"):
             ax2.errorbar([d], [y], xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=4)
         ax2.axvline(0, color="k", lw=0.8)
         ax2.set_yticks(range(len(others)))
-        ax2.set_yticklabels([wrap(labels.get(m, m)) for m in others], fontsize=7.5)
+        # the method's name only: a second label line (the harm study's detection counts) is under the bars
+        ax2.set_yticklabels([wrap(labels.get(m, m).split("\n")[0]) for m in others], fontsize=7.5)
         ax2.invert_yaxis()
         ax2.set_xlabel(f"{labels.get(ref, ref)} − method, full task\n(paired, 95% bootstrap CI)")
         ax2.set_title(f"difference (green: {labels.get(ref, ref)} higher, red: lower, grey: no call)", fontsize=9)
