@@ -357,9 +357,7 @@ def pooled_scores(runs, B, starts, present, cond_max, n_mad=3.0, aggregate="mean
                                                 scored)
             tau = hampel_tolerances(O, reference, n_mad)
             has = np.isfinite(tau) & (tau > 0)                       # this run's subtasks with a tolerance
-            with np.errstate(divide="ignore", invalid="ignore"):
-                log_O.append(np.where(has[None, :], np.log(np.maximum(O, 1e-300) / np.where(has, tau, 1.0)[None, :]),
-                                      np.nan))
+            log_O.append(np.log(np.maximum(O, 1e-300)) - np.log(np.where(has, tau, np.nan))[None, :])
             taus.append(tau)
     scores = np.exp(np.mean(log_S, axis=0))
     if not with_rho:
@@ -392,6 +390,7 @@ class Inputs:
     gt_good: np.ndarray    # (N, k) 1 good, 0 bad, -1 never attempted (all -1 without ground truth)
     gt_errors: list        # (N, k) error kind names, "" where none
     cache: dict = field(default_factory=dict)   # gib_scored's results
+    bed_run_id: str | None = None               # --bed's run_id (02), where it has one
     pool: list = field(default_factory=list)    # --bed-pool: [(path, z, w_binary)] of the other BED runs
 
 
@@ -653,18 +652,12 @@ def load_inputs(args) -> Inputs:
         if not obs_keys:
             raise UserError(f"{args.data} has none of the low-dim obs keys {LOWDIM_KEYS} that {args.method} embeds")
     D = load_demos(args.data, obs_keys=obs_keys)
-    bed = load_npz(args.bed, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
-    check_bed_pair_of(args.bed, bed)
-    if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
-        raise UserError(f"{args.bed}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
-    seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
     names, demos = D["demo_names"], D["demos"]
-    check_demo_names(names, bed["demo_names"], args.data, args.bed)
-    check_demo_names(names, seg["demo_names"], args.data, args.segments)
     T = np.array([len(dm["actions"]) for dm in demos], dtype=np.int64)
     ends = episode_ends(T)
-    if len(bed["episode_ends"]) != len(T) or np.any(bed["episode_ends"] != ends) or len(bed["z"]) != ends[-1]:
-        raise UserError(f"{args.bed} latents do not match the demo lengths in {args.data}: rerun 02_bed.py")
+    bed = load_bed_run(args.bed, args.data, names, ends)
+    seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
+    check_demo_names(names, seg["demo_names"], args.data, args.segments)
     B = np.asarray(seg["bounds"], dtype=np.int64)
     N, k = len(T), int(seg["k"])
     if B.shape != (N, k, 2):
@@ -676,6 +669,7 @@ def load_inputs(args) -> Inputs:
                             f"(bounds {b.tolist()}): rerun 03_segment.py")
     has_gt = all(dm["gt_subtask_good"] is not None and len(dm["gt_subtask_good"]) == k for dm in demos)
     return Inputs(
+        bed_run_id=str(bed["run_id"]) if "run_id" in bed else None,
         names=names, demos=demos, z=np.asarray(bed["z"], dtype=np.float64), w=np.asarray(bed["w"]),
         w_binary=np.asarray(bed["w_binary"]).astype(int), B=B, starts=demo_starts(ends), ends=ends,
         present=B[:, :, 1] > B[:, :, 0], subtask_names=[str(s) for s in seg["subtask_names"]],
@@ -684,29 +678,32 @@ def load_inputs(args) -> Inputs:
         gt_errors=[list(dm["gt_errors"] or [""] * k) for dm in demos] if has_gt else [[""] * k] * N)
 
 
+def load_bed_run(path, data_path, names, ends) -> dict:
+    """One 02_bed.py run (--bed or a --bed-pool member), checked against the demos of data_path."""
+    bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
+    check_bed_pair_of(path, bed)
+    if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
+        raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
+    check_demo_names(names, bed["demo_names"], data_path, path)
+    if len(bed["episode_ends"]) != len(ends) or np.any(bed["episode_ends"] != ends) or len(bed["z"]) != ends[-1]:
+        raise UserError(f"{path} latents do not match the demo lengths in {data_path}: rerun 02_bed.py")
+    return bed
+
+
 def load_pool(args, x: Inputs) -> list:
-    """--bed-pool's BED runs, each checked as --bed is, and against --bed's demos: [(path, z, w_binary)]."""
-    pool, run_ids = [], {}
-    if args.bed_pool:
-        with np.load(args.bed) as primary:
-            if "run_id" in primary:
-                run_ids[str(primary["run_id"])] = str(args.bed)
+    """--bed-pool's BED runs, each checked as --bed is (load_bed_run), none the same run twice:
+    [(path, z, w_binary)]."""
+    pool, run_ids = [], {x.bed_run_id: str(args.bed)} if x.bed_run_id else {}
     for path in args.bed_pool or []:
         if Path(path).resolve() == Path(args.bed).resolve() or any(Path(path).resolve() == Path(p).resolve() for p, _, _ in pool):
             raise UserError(f"--bed-pool {path} is given twice (or is --bed itself): pool different BED runs")
-        bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
-        if "run_id" in bed and str(bed["run_id"]) in run_ids:
-            raise UserError(f"--bed-pool {path} is the same BED run as {run_ids[str(bed['run_id'])]} (run_id "
-                            f"{str(bed['run_id'])[:12]}): pool runs of different 02_bed.py --seed")
-        if "run_id" in bed:
-            run_ids[str(bed["run_id"])] = str(path)
-        check_bed_pair_of(path, bed)
-        if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
-            raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
-        check_demo_names(x.names, bed["demo_names"], args.data, path)
-        if (len(bed["episode_ends"]) != len(x.ends) or np.any(bed["episode_ends"] != x.ends)
-                or len(bed["z"]) != x.ends[-1]):
-            raise UserError(f"{path} latents do not match the demo lengths in {args.data}: rerun 02_bed.py")
+        bed = load_bed_run(path, args.data, x.names, x.ends)
+        run_id = str(bed["run_id"]) if "run_id" in bed else None
+        if run_id in run_ids:
+            raise UserError(f"--bed-pool {path} is the same BED run as {run_ids[run_id]} (run_id "
+                            f"{run_id[:12]}): pool runs of different 02_bed.py --seed")
+        if run_id:
+            run_ids[run_id] = str(path)
         pool.append((str(path), np.asarray(bed["z"], dtype=np.float64), np.asarray(bed["w_binary"]).astype(int)))
     return pool
 

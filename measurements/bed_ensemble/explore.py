@@ -44,9 +44,7 @@ def gib(x, w_binary):
     scored = sc.gib_scores(x.z, x.B, w_binary, x.starts, V.COND_MAX, P["aggregate"], P["phases"], P["fit"], 0)
     oos, ref = sc.out_of_sample_scores(x.z, x.B, w_binary, x.starts, V.COND_MAX, P["aggregate"], P["phases"],
                                        P["fit"], 0, scored)
-    tau = np.array([sc.hampel_tolerance(oos[ref[:, j], j]) if ref[:, j].any() else np.inf
-                    for j in range(x.B.shape[1])])
-    return scored[1], oos, tau
+    return scored[1], oos, sc.hampel_tolerances(oos, ref)
 
 
 def row(name, x, S, rho, n_bad_kept):
