@@ -17,7 +17,8 @@ Four modes:
              seeds, each seed, GiB minus each method with a 95% paired bootstrap interval
              over seeds and episodes) and figures/success.png
   rho sweep  --rho-sweep results/rho/ --out figures/rho_sweep.png  (evals named
-             eval_gib_rho<r>_s<s>.json): full-task success against rho
+             eval_gib_rho<r>_s<s>.json): full-task success against rho; --detect data/ also
+             marks GiB's default rho and the number of bad subtasks (labels, measuring only)
   learning   --learning-curve lc/results/ --out figures/learning_curve.png: full-task success
              against training steps, and the smallest budget on the plateau (if reached)
 
@@ -74,7 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--summarize: the mask every other is compared with (the harm study: oracle_subtask)")
     p.add_argument("--detect", metavar="DIR", default=None,
                    help="--summarize: beside each harm-study mask oracle_subtask+KIND, the bad subtasks of KIND "
-                        "that GiB, LOF and DemInf remove (DIR/detect_<method>.json)")
+                        "that GiB, LOF and DemInf remove (DIR/detect_<method>.json); --rho-sweep: mark GiB's "
+                        "default rho and the number of bad subtasks (DIR/detect_gib.json) and print each rho's "
+                        "precision and recall (DIR/detect_gib_rho<r>.json)")
     p.add_argument("--rho-sweep", metavar="DIR", help="plot full-task success against rho from DIR/eval_gib_rho*_s*.json")
     p.add_argument("--learning-curve", metavar="DIR",
                    help="plot full-task success against training steps from DIR/eval_*.json (--out: the figure, "
@@ -501,9 +504,27 @@ def rho_sweep(args):
     full = [np.array([r["full_task_success"] for r in by[x]]) for x in rhos]
     sub = [np.array([r["subtask_success"] for r in by[x]]) for x in rhos]
 
-    plot_rho_sweep(rhos, full, sub, names, out)
+    # With --detect: where GiB's default rho (04's detect_gib.json, e.g. --rho auto) and the number of
+    # bad subtasks (the labels: a measurement a user without labels cannot make) fall on the axis,
+    # and each rho's detection precision and recall, so success can be read against what was removed
+    marks, det = {}, {}
+    if args.detect:
+        d = Path(args.detect)
+        require_file(d / "detect_gib.json", "04_score.py --method gib (the default rho)")
+        ref = load_detect_report(d / "detect_gib.json", "gib", need=("rho", "n_bad"))
+        marks = {"GiB's default rho": ref["rho"], "bad subtasks (labels)": ref["n_bad"]}
+        for x in rhos:
+            f = d / f"detect_gib_rho{x}.json"
+            if f.is_file():
+                det[x] = load_detect_report(f, "gib", need=("precision_at_rho", "recall_at_rho"))
+
+    plot_rho_sweep(rhos, full, sub, names, out, marks)
+    for name, x in marks.items():
+        print(f"{name}: {x}")
     for x, a in zip(rhos, full):
-        print(f"rho {x:3d}: full-task success {a.mean():.2f} over {len(a)} seed(s)")
+        extra = (f"; precision {det[x]['precision_at_rho']:.2f}, recall {det[x]['recall_at_rho']:.2f}"
+                 if x in det and det[x]["precision_at_rho"] is not None else "")
+        print(f"rho {x:3d}: full-task success {a.mean():.2f} over {len(a)} seed(s){extra}")
     print(f"wrote {out}")
 
 

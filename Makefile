@@ -134,8 +134,8 @@ $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
 RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(P)results/rho/eval_gib_rho$(r)_s$(s).json))
 
 rho-sweep: $(VENV)/.installed
-	$(MAKE) -j$(JOBS) $(RHO_EVALS)
-	$(PY) 06_eval.py --rho-sweep $(P)results/rho/ --out $(FIG)/rho_sweep.png
+	$(MAKE) -j$(JOBS) $(RHO_EVALS) $(P)data/mask_gib.npz
+	$(PY) 06_eval.py --rho-sweep $(P)results/rho/ --detect $(P)data --out $(FIG)/rho_sweep.png
 
 # ---- which errors hurt (issue #13): the ground-truth subtask mask with one error kind put back ----
 # make harm CONFIG=crowd: per kind, a policy per seed on the ground-truth mask plus that kind's bad

@@ -578,8 +578,9 @@ def plot_learning_curve(curves, default, chosen, reached, out, labels):
     save_figure(fig, out)
 
 
-def plot_rho_sweep(rhos, full, sub, names, out):
-    """06 --rho-sweep (the paper's Fig. 5): full-task success against rho, subtasks dashed."""
+def plot_rho_sweep(rhos, full, sub, names, out, marks=None):
+    """06 --rho-sweep (the paper's Fig. 5): full-task success against rho, subtasks dashed;
+    marks {label: rho}: vertical lines (GiB's default rho, the number of bad subtasks)."""
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -592,6 +593,8 @@ def plot_rho_sweep(rhos, full, sub, names, out):
         ax.plot(np.full(len(a), x), a, "k.", ms=4)
     best = rhos[int(np.argmax(mean))]
     ax.axvline(best, color="gray", ls=":", lw=1)
+    for (label, x), c in zip((marks or {}).items(), ("#1f77b4", "#2ca02c", "#9467bd")):
+        ax.axvline(x, color=c, ls="-.", lw=1.2, label=rf"{label}: $\rho$={x}")
     ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")
     ax.set_ylabel("success rate")
     nseeds = sorted({len(a) for a in full})

@@ -409,3 +409,27 @@ def test_rho_sweep_figure(stage, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "rho  40: full-task success 0.75 over 2 seed(s)" in text
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys):
+    """--detect: GiB's default rho and the number of bad subtasks from detect_gib.json, and each
+    rho's precision / recall from detect_gib_rho<r>.json, read back as written."""
+    ev = stage("06_eval")
+    d, det = tmp_path / "rho", tmp_path / "data"
+    det.mkdir()
+    for rho, full in ((0, 0.3), (30, 0.6), (90, 0.9)):
+        fake_eval(d / f"eval_gib_rho{rho}_s0.json", "gib", 0, [0.9, 0.8, 0.7], full)
+    per = {"dropped": {"removed": 1, "total": 2}}
+    (det / "detect_gib.json").write_text(json.dumps({"rho": 53, "n_bad": 82, "recall_per_error_kind": per}))
+    (det / "detect_gib_rho30.json").write_text(json.dumps(
+        {"rho": 30, "precision_at_rho": 1.0, "recall_at_rho": 0.366, "recall_per_error_kind": per}))
+    out = tmp_path / "rho_sweep.png"
+    ev.main(ev.build_parser().parse_args(["--rho-sweep", str(d), "--out", str(out), "--detect", str(det)]))
+    text = capsys.readouterr().out
+    assert "GiB's default rho: 53" in text and "bad subtasks (labels): 82" in text
+    assert "rho  30: full-task success 0.60 over 1 seed(s); precision 1.00, recall 0.37" in text
+    assert "rho  90: full-task success 0.90 over 1 seed(s)\n" in text   # no detect_gib_rho90.json: no detection
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (det / "detect_gib.json").unlink()
+    with pytest.raises(UserError, match="detect_gib.json not found: run 04_score.py --method gib"):
+        ev.main(ev.build_parser().parse_args(["--rho-sweep", str(d), "--out", str(out), "--detect", str(det)]))
