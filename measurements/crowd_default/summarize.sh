@@ -40,7 +40,7 @@ for sub in "m0.5:m 0.5:m0.5" "pooled:pooled:pooled"; do
     done
   done
 done
-MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --figure figures/crowd/success.png
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference "gib@pooled" --figure figures/crowd/success.png
 cp "$tmp/main/table.md" $M/table.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference oracle_subtask --figure "$tmp/vs_gt.png"
 cp "$tmp/main/table.md" $M/table_vs_gt.md
