@@ -3,7 +3,7 @@
 # (evals_s<seed>/eval_<mask>_s<seed>.json, 12000 steps, 100 paired episodes each; BED's m = 0.3, the
 # Makefile's BED_M for the crowd; m0.5/evals_s<seed>/: GiB and BED at the earlier m = 0.5, rows "(m 0.5)";
 # pooled/evals_s<seed>/: GiB pooled over BED seeds 0-2, the crowd's default since BED_POOL, rows "(pooled)").
-#   table.md        every mask against GiB (06's default reference); figure figures/crowd/success.png
+#   table.md        every mask against the pooled GiB (the crowd's default mask); figure figures/crowd/success.png
 #   table_vs_gt.md  the same masks against the ground-truth subtask mask (Oracle (subtask))
 #   table_gib_vs_harm.md  GiB at m = 0.5 against the harm study's masks (is GiB's policy one of them?)
 #   harm_table.md   the ground-truth subtask mask, All data and each "+KIND" (one error kind put
