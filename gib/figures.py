@@ -593,7 +593,7 @@ def plot_rho_sweep(rhos, full, sub, names, out, marks=None):
         ax.plot(np.full(len(a), x), a, "k.", ms=4)
     best = rhos[int(np.argmax(mean))]
     ax.axvline(best, color="gray", ls=":", lw=1)
-    for (label, x), c in zip((marks or {}).items(), ("#1f77b4", "#2ca02c", "#9467bd")):
+    for (label, x), c in zip((marks or {}).items(), ("#9467bd", "#8c564b", "#7f7f7f")):
         ax.axvline(x, color=c, ls="-.", lw=1.2, label=rf"{label}: $\rho$={x}")
     ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")
     ax.set_ylabel("success rate")

@@ -20,13 +20,20 @@ mkdir -p "$tmp/sweep" "$tmp/table" "$tmp/detect"
 # ../detect_pooled/detect_gib.json
 cp $R/detect/detect_gib_rho*.json "$tmp/detect/"
 cp $M/detect_pooled/detect_gib.json "$tmp/detect/detect_gib.json"; cp $M/detect_pooled/detect_gib.json "$tmp/detect/detect_gib_rho53.json"
-for f in $M/evals_s*/eval_all_s*.json; do s=${f##*_s}; cp "$f" "$tmp/sweep/eval_gib_rho0_s$s"; done
-for f in $M/pooled/evals_s*/eval_gib_s*.json; do s=${f##*_s}; cp "$f" "$tmp/sweep/eval_gib_rho53_s$s"; done
-cp $R/evals/eval_gib_rho*_s*.json "$tmp/sweep/"
-for f in "$tmp"/sweep/eval_gib_rho*_s*.json; do
+# SEEDS: the training seeds of the sweep (those every rho has), so each point of the figure has the
+# same seeds; table.md pairs each rho with rho 53 over every seed they share
+SEEDS=${SEEDS:-0}
+for s in $SEEDS; do
+  cp $M/evals_s$s/eval_all_s$s.json "$tmp/sweep/eval_gib_rho0_s$s.json"
+  cp $M/pooled/evals_s$s/eval_gib_s$s.json "$tmp/sweep/eval_gib_rho53_s$s.json"
+  cp $R/evals/eval_gib_rho*_s$s.json "$tmp/sweep/"
+done
+for f in $M/evals_s*/eval_all_s*.json; do s=${f##*_s}; cp "$f" "$tmp/table/eval_gib_rho0_s$s"; done
+for f in $M/pooled/evals_s*/eval_gib_s*.json; do s=${f##*_s}; cp "$f" "$tmp/table/eval_gib_rho53_s$s"; done
+cp $R/evals/eval_gib_rho*_s*.json "$tmp/table/"
+for f in "$tmp"/table/eval_gib_rho*_s*.json; do
   b=$(basename "$f" .json); r=${b#eval_gib_rho}; r=${r%_s*}
-  $PY -c "import json, sys; r = json.load(open(sys.argv[1])); r['mask_method'] = 'gib@rho ' + sys.argv[3]; json.dump(r, open(sys.argv[2], 'w'))" \
-      "$f" "$tmp/table/eval_gib_rho${r}_$(basename "$f" | sed 's/.*_s/s/')" "$r"
+  $PY -c "import json, sys; r = json.load(open(sys.argv[1])); r['mask_method'] = 'gib@rho ' + sys.argv[2]; json.dump(r, open(sys.argv[1], 'w'))" "$f" "$r"
 done
 MPLBACKEND=Agg $PY 06_eval.py --rho-sweep "$tmp/sweep" --detect "$tmp/detect" --out $R/figure.png | tee $R/sweep.txt
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/table" --reference "gib@rho 53" --figure "$tmp/table.png" > /dev/null
