@@ -510,7 +510,8 @@ def rho_sweep(args):
     marks, det = {}, {}
     if args.detect:
         d = Path(args.detect)
-        require_file(d / "detect_gib.json", "04_score.py --method gib (the default rho)")
+        require_file(d / "detect_gib.json", "04_score.py --method gib on labelled data (it writes detect_gib.json "
+                                            "only when the HDF5 has subtask labels)")
         ref = load_detect_report(d / "detect_gib.json", "gib", need=("rho", "n_bad"))
         marks = {"GiB's default rho": ref["rho"], "bad subtasks (labels)": ref["n_bad"]}
         for x in rhos:
@@ -521,9 +522,12 @@ def rho_sweep(args):
     plot_rho_sweep(rhos, full, sub, names, out, marks)
     for name, x in marks.items():
         print(f"{name}: {x}")
+    def rate(v):   # 04 writes None where a rate is undefined (precision with nothing removed)
+        return "–" if v is None else f"{v:.2f}"
+
     for x, a in zip(rhos, full):
-        extra = (f"; precision {det[x]['precision_at_rho']:.2f}, recall {det[x]['recall_at_rho']:.2f}"
-                 if x in det and det[x]["precision_at_rho"] is not None else "")
+        extra = (f"; precision {rate(det[x]['precision_at_rho'])}, recall {rate(det[x]['recall_at_rho'])}"
+                 if x in det else "")
         print(f"rho {x:3d}: full-task success {a.mean():.2f} over {len(a)} seed(s){extra}")
     print(f"wrote {out}")
 

@@ -135,7 +135,8 @@ RHO_EVALS := $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(P)results/rho/eval_gib_r
 
 rho-sweep: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(RHO_EVALS) $(P)data/mask_gib.npz
-	$(PY) 06_eval.py --rho-sweep $(P)results/rho/ --detect $(P)data --out $(FIG)/rho_sweep.png
+	$(PY) 06_eval.py --rho-sweep $(P)results/rho/ $$(test -f $(P)data/detect_gib.json && echo --detect $(P)data) \
+	    --out $(FIG)/rho_sweep.png  # --detect (marks, precision / recall) only where 04 had labels to measure
 
 # ---- which errors hurt (issue #13): the ground-truth subtask mask with one error kind put back ----
 # make harm CONFIG=crowd: per kind, a policy per seed on the ground-truth mask plus that kind's bad

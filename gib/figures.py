@@ -593,6 +593,7 @@ def plot_rho_sweep(rhos, full, sub, names, out, marks=None):
         ax.plot(np.full(len(a), x), a, "k.", ms=4)
     best = rhos[int(np.argmax(mean))]
     ax.axvline(best, color="gray", ls=":", lw=1)
+    # at most three marks (06 passes two); colours the subtask lines (C0-C2) and the full task do not use
     for (label, x), c in zip((marks or {}).items(), ("#9467bd", "#8c564b", "#7f7f7f")):
         ax.axvline(x, color=c, ls="-.", lw=1.2, label=rf"{label}: $\rho$={x}")
     ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")

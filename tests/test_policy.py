@@ -411,10 +411,13 @@ def test_rho_sweep_figure(stage, tmp_path, capsys):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys):
+def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys, monkeypatch):
     """--detect: GiB's default rho and the number of bad subtasks from detect_gib.json, and each
     rho's precision / recall from detect_gib_rho<r>.json, read back as written."""
     ev = stage("06_eval")
+    drawn = {}
+    real_plot = ev.plot_rho_sweep
+    monkeypatch.setattr(ev, "plot_rho_sweep", lambda *a: (drawn.update(marks=a[5]), real_plot(*a)))
     d, det = tmp_path / "rho", tmp_path / "data"
     det.mkdir()
     for rho, full in ((0, 0.3), (30, 0.6), (90, 0.9)):
@@ -423,13 +426,17 @@ def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys):
     (det / "detect_gib.json").write_text(json.dumps({"rho": 53, "n_bad": 82, "recall_per_error_kind": per}))
     (det / "detect_gib_rho30.json").write_text(json.dumps(
         {"rho": 30, "precision_at_rho": 1.0, "recall_at_rho": 0.366, "recall_per_error_kind": per}))
+    (det / "detect_gib_rho0.json").write_text(json.dumps(   # nothing removed: precision undefined (None)
+        {"rho": 0, "precision_at_rho": None, "recall_at_rho": 0.0, "recall_per_error_kind": per}))
     out = tmp_path / "rho_sweep.png"
     ev.main(ev.build_parser().parse_args(["--rho-sweep", str(d), "--out", str(out), "--detect", str(det)]))
     text = capsys.readouterr().out
     assert "GiB's default rho: 53" in text and "bad subtasks (labels): 82" in text
     assert "rho  30: full-task success 0.60 over 1 seed(s); precision 1.00, recall 0.37" in text
+    assert "rho   0: full-task success 0.30 over 1 seed(s); precision –, recall 0.00" in text
+    assert drawn["marks"] == {"GiB's default rho": 53, "bad subtasks (labels)": 82}   # drawn, not only printed
     assert "rho  90: full-task success 0.90 over 1 seed(s)\n" in text   # no detect_gib_rho90.json: no detection
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     (det / "detect_gib.json").unlink()
-    with pytest.raises(UserError, match="detect_gib.json not found: run 04_score.py --method gib"):
+    with pytest.raises(UserError, match="detect_gib.json not found: run 04_score.py --method gib on labelled data"):
         ev.main(ev.build_parser().parse_args(["--rho-sweep", str(d), "--out", str(out), "--detect", str(det)]))
