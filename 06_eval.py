@@ -297,7 +297,8 @@ def eval_files(folder, pattern, out, fix, name_re=None):
 def method_sort_key(m):
     """Table order: METHOD_ORDER; a variant 'METHOD@NOTE' right after its METHOD; others last."""
     base = m.split("@", 1)[0]
-    return (METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER), m)
+    natural = [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", m)]   # 'gib@rho 30' before 'gib@rho 120'
+    return (METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER), natural)
 
 
 def method_label(m):

@@ -440,3 +440,13 @@ def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys, monk
     (det / "detect_gib.json").unlink()
     with pytest.raises(UserError, match="detect_gib.json not found: run 04_score.py --method gib on labelled data"):
         ev.main(ev.build_parser().parse_args(["--rho-sweep", str(d), "--out", str(out), "--detect", str(det)]))
+
+
+def test_method_sort_key_orders_variants_numerically(stage):
+    """Table order: METHOD_ORDER first, a variant right after its method, numbers inside names by value."""
+    ev = stage("06_eval")
+    names = ["gib@rho 120", "lof", "gib@rho 30", "gib", "all", "gib@rho 53", "oracle_subtask+dropped"]
+    got = sorted(names, key=ev.method_sort_key)
+    assert got.index("all") < got.index("lof") < got.index("gib")
+    assert [n for n in got if n.startswith("gib@")] == ["gib@rho 30", "gib@rho 53", "gib@rho 120"]
+    assert got.index("gib") < got.index("gib@rho 30")
