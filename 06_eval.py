@@ -378,6 +378,11 @@ def fmt_diff(d):
     return "–" if d is None else f"{d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}]"
 
 
+def fmt_rate(v):
+    """A detection rate from 04's JSON; 04 writes None where it is undefined (precision with nothing removed)."""
+    return "–" if v is None else f"{v:.2f}"
+
+
 def table_markdown(agg, names, ref="gib", extra=None) -> str:
     """extra: {method: cell} for a last column (the harm study's detection recalls)."""
     cols = [n.capitalize() for n in names] + ["Full task"]
@@ -523,11 +528,8 @@ def rho_sweep(args):
     plot_rho_sweep(rhos, full, sub, names, out, marks)
     for name, x in marks.items():
         print(f"{name}: {x}")
-    def rate(v):   # 04 writes None where a rate is undefined (precision with nothing removed)
-        return "–" if v is None else f"{v:.2f}"
-
     for x, a in zip(rhos, full):
-        extra = (f"; precision {rate(det[x]['precision_at_rho'])}, recall {rate(det[x]['recall_at_rho'])}"
+        extra = (f"; precision {fmt_rate(det[x]['precision_at_rho'])}, recall {fmt_rate(det[x]['recall_at_rho'])}"
                  if x in det else "")
         print(f"rho {x:3d}: full-task success {a.mean():.2f} over {len(a)} seed(s){extra}")
     print(f"wrote {out}")
