@@ -370,6 +370,41 @@ def pooled_scores(runs, B, starts, present, cond_max, n_mad=3.0, aggregate="mean
 
 
 # ----------------------------------------------------------------------------
+# --rho auto --rho-rule otsu: rho from the scores' own distribution (not the paper)
+# ----------------------------------------------------------------------------
+def otsu_upper_count(v: np.ndarray) -> int:
+    """Size of the upper class of Otsu's split of the values v: the cut of the sorted v that
+    maximises the between-class variance n_lo * n_hi * (mean_hi - mean_lo)^2 (0 for fewer than 2
+    values or all equal)."""
+    v = np.sort(np.asarray(v, dtype=np.float64))
+    if len(v) < 2 or v[-1] == v[0]:
+        return 0
+    n = len(v)
+    c = np.cumsum(v)
+    i = np.arange(1, n)                              # the lower class is v[:i]
+    mean_lo, mean_hi = c[:-1] / i, (c[-1] - c[:-1]) / (n - i)
+    between = i * (n - i) * (mean_hi - mean_lo) ** 2
+    return int(n - i[np.argmax(between)])
+
+
+def otsu_rho(scores: np.ndarray, present: np.ndarray) -> int:
+    """--rho auto with --rho-rule otsu: how many subtasks to remove, from the scores alone.
+
+    Deviation (not the paper, which tunes rho on policy success, Fig. 5): for each subtask j,
+    Otsu's threshold splits the log scores of its present instances into two classes; rho is the
+    sum over j of the upper classes' sizes. It reads only the scores' distribution, not the
+    w = 1 demos' tolerance of label_free_rho, which stops short where many of those demos share
+    one error (on the default crowd collection 6 of the 14 have a partial close). rho is a count
+    only: Eq. 2 then removes the rho highest-scoring subtasks over all j. Otsu always splits,
+    so on data with no bad subtask it still removes an upper class. Chosen on held-out crowd
+    collections 101-114 by |rho - #bad| / #bad, against label_free_rho and three global rules
+    (README "The crowd's rho rule"; measurements/rho_rule/).
+    """
+    log_S = np.log(np.maximum(np.asarray(scores, dtype=np.float64), 1e-300))
+    return int(sum(otsu_upper_count(log_S[present[:, j], j]) for j in range(present.shape[1])))
+
+
+# ----------------------------------------------------------------------------
 # the masks: GiB and each baseline, one function per --method
 # ----------------------------------------------------------------------------
 @dataclass
@@ -739,6 +774,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rho", type=rho_arg, default=None,
                    help="number of subtasks to remove (Eq. 2), or 'auto': the label-free rule of "
                         "label_free_rho (needs no labels and no policy); required unless --summarize")
+    p.add_argument("--rho-rule", default="tolerance", choices=["tolerance", "otsu"],
+                   help="--rho auto's rule: 'tolerance' counts the subtasks above a tolerance from the w = 1 "
+                        "demos' out-of-sample scores (label_free_rho); 'otsu' (the Makefile's crowd; README "
+                        "\"The crowd's rho rule\") sums the upper classes of Otsu's split of each subtask's log "
+                        "scores (otsu_rho: robust to w = 1 demos that share an error, but always removes some)")
     p.add_argument("--summarize", metavar="DIR", default=None,
                    help="instead of scoring: tabulate DIR/detect_<method>.json of every method (with the "
                         "recall of each error kind) into DIR/detection.md")
@@ -827,6 +867,8 @@ def main(args):
     check_range("cond_max", args.cond_max, 1.0, lo_open=True)
     if args.rho != "auto":
         check_range("rho", args.rho, 0, what="the number of subtasks to remove")
+        if args.rho_rule != "tolerance":
+            raise UserError(f"--rho-rule {args.rho_rule} sets rho under --rho auto; it cannot change --rho {args.rho}")
     args.scoring_label = resolve_scoring(args)
     check_range("phases", args.phases, 1)
     check_range("lof_neighbors", args.lof_neighbors, 1)
@@ -848,7 +890,15 @@ def main(args):
     N, k = x.present.shape
     n_present = int(x.present.sum())
     rho_was_auto = args.rho == "auto"
-    if rho_was_auto and x.pool:  # pooled_scores' count: present subtasks above their tolerance on average
+    if rho_was_auto and args.rho_rule == "otsu":  # the same rule for every method: GiB's scores set rho
+        S = gib_pooled(x, args, with_rho=False)[0] if x.pool else gib_scored(x, args)[1]
+        args.rho = otsu_rho(S, x.present)
+        args.scoring_label += ", rho rule otsu"
+        print(f"--rho auto --rho-rule otsu ({args.scoring_label}): rho = {args.rho} (the upper classes of "
+              f"Otsu's split of each subtask's log scores: " + ", ".join(
+                  f"{n} {otsu_upper_count(np.log(np.maximum(S[x.present[:, j], j], 1e-300)))}"
+                  for j, n in enumerate(x.subtask_names)) + ")")
+    elif rho_was_auto and x.pool:  # pooled_scores' count: present subtasks above their tolerance on average
         _, args.rho, tau = gib_pooled(x, args)
         print(f"--rho auto ({args.scoring_label}): rho = {args.rho} (present subtasks whose out-of-sample "
               f"score is above their tolerance on average over the runs, mean log(score / tolerance) > 0; "

@@ -64,6 +64,13 @@ BED_M ?= $(if $(filter crowd,$(CONFIG)),0.3,0.5)
 # finds. The expert-rich set uses seed 0 alone. Chosen on held-out crowd collections 101-106 by
 # GiB's mean F1 at the label-free rho, never from the labels of the data scored.
 BED_POOL ?= $(if $(filter crowd,$(CONFIG)),1 2,)
+# RHO_RULE: 04's --rho-rule under RHO=auto. The crowd uses otsu (the upper classes of Otsu's split of
+# each subtask's log scores): there many of the demos BED keeps share an error, which lifts the
+# tolerance rule's threshold; the expert-rich set keeps tolerance. Chosen on held-out crowd
+# collections 101-114 by |rho - #bad| / #bad (README "The crowd's rho rule"), never from the
+# labels of the data scored.
+RHO_RULE ?= $(if $(filter crowd,$(CONFIG)),otsu,tolerance)
+RHO_RULE_FLAG := $(if $(filter auto,$(RHO)),--rho-rule $(RHO_RULE))
 POOL_FILES := $(foreach s,$(filter-out 0,$(BED_POOL)),$(P)data/bed_s$(s).npz)
 POOL_FLAG := $(if $(POOL_FILES),--bed-pool $(POOL_FILES))
 .SECONDARY: $(POOL_FILES)
@@ -73,11 +80,11 @@ $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
 
 # bed_m.txt records BED_M and changes only when it does, so that a new BED_M retrains BED;
-# bed_pool.txt records BED_POOL, so that a new BED_POOL rebuilds the masks
+# bed_pool.txt records BED_POOL and RHO_RULE, so that a new BED_POOL or RHO_RULE rebuilds the masks
 $(P)data/bed_m.txt: FORCE
 	@mkdir -p $(@D); echo "$(BED_M)" | cmp -s - $@ || echo "$(BED_M)" > $@
 $(P)data/bed_pool.txt: FORCE
-	@mkdir -p $(@D); echo "$(POOL_FILES)" | cmp -s - $@ || echo "$(POOL_FILES)" > $@
+	@mkdir -p $(@D); echo "$(POOL_FILES) $(RHO_RULE_FLAG)" | cmp -s - $@ || echo "$(POOL_FILES) $(RHO_RULE_FLAG)" > $@
 FORCE:
 
 $(P)data/bed.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
@@ -90,7 +97,7 @@ $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
 
 $(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/segments.npz 04_score.py gib/baselines.py
-	$(PY) 04_score.py --method $* --rho $(RHO) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
+	$(PY) 04_score.py --method $* --rho $(RHO) $(RHO_RULE_FLAG) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
 	    $(POOL_FLAG) --segments $(P)data/segments.npz --figures $(FIG) --out $@
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json

@@ -780,3 +780,50 @@ def test_bed_pool_through_main(score, pipeline):
     save_npz(pipeline["tmp"] / "bed_other.npz", **other)
     with pytest.raises(UserError, match="bed_other.npz"):
         run(score, pipeline, "gib", "auto", "--bed-pool", str(pipeline["tmp"] / "bed_other.npz"))
+
+
+def test_otsu_upper_count_matches_a_within_class_variance_search(score):
+    """Otsu's split maximises the between-class variance, i.e. minimises the summed within-class
+    variance: checked against that independent brute-force search, and by hand on a clear case."""
+    assert score.otsu_upper_count(np.array([0.0, 0.2, 1.0, 10.0, 11.0])) == 2
+    assert score.otsu_upper_count(np.array([5.0, 5.0, 5.0])) == 0 and score.otsu_upper_count(np.array([3.0])) == 0
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        v = np.r_[rng.normal(0, 1, rng.integers(3, 30)), rng.normal(rng.uniform(1, 6), 1, rng.integers(1, 20))]
+        s = np.sort(v)
+        within = [len(s[:i]) * s[:i].var() + len(s[i:]) * s[i:].var() for i in range(1, len(s))]
+        assert score.otsu_upper_count(rng.permutation(v)) == len(s) - (int(np.argmin(within)) + 1)
+
+
+def test_otsu_rho_sums_each_subtasks_split_of_the_log_scores(score):
+    """otsu_rho: per subtask, Otsu on the log scores of its present instances; absent ones are ignored."""
+    rng = np.random.default_rng(1)
+    good, bad = np.exp(rng.normal(0, 0.2, (20, 3))), np.exp(rng.normal(4, 0.2, (20, 3)))
+    n_bad = np.array([3, 7, 0])
+    S = good.copy()
+    for j, n in enumerate(n_bad):
+        S[:n, j] = bad[:n, j]
+    present = np.ones_like(S, bool)
+    S[19, 1], present[19, 1] = 1e9, False          # an absent subtask's score is never counted
+    expect = sum(score.otsu_upper_count(np.log(S[present[:, j], j])) for j in range(3))
+    assert score.otsu_rho(S, present) == expect
+    assert score.otsu_upper_count(np.log(S[:, 0])) == 3 and score.otsu_upper_count(np.log(S[:19, 1])) == 7
+    assert score.otsu_rho(np.where(present, S, 1.0), present) == expect   # the absent value does not matter
+
+
+def test_rho_rule_otsu_through_main(score, pipeline):
+    """--rho auto --rho-rule otsu: rho is otsu_rho of GiB's scores, the
+    same for LOF, the mask says which rule set it; with a fixed --rho the rule is refused."""
+    _, m = run(score, pipeline, "gib", "auto", "--rho-rule", "otsu")
+    seg = np.load(pipeline["seg"])
+    B = seg["bounds"]
+    present = B[:, :, 1] > B[:, :, 0]
+    expect = score.otsu_rho(np.where(present, m["scores"], 1.0), present)
+    assert int(m["rho"]) == expect and int((m["beta"] == 0).sum()) == expect and "rho rule otsu" in str(m["scoring"])
+    _, tol = run(score, pipeline, "gib", "auto")
+    np.testing.assert_allclose(tol["scores"][present], m["scores"][present])   # the rule changes rho, not the scores
+    assert "rho rule" not in str(tol["scoring"])
+    _, lm = run(score, pipeline, "lof", "auto", "--rho-rule", "otsu")
+    assert int(lm["rho"]) == expect and "rho rule otsu" in str(lm["scoring"])
+    with pytest.raises(UserError, match="--rho-rule otsu sets rho under --rho auto"):
+        run(score, pipeline, "gib", 3, "--rho-rule", "otsu")
