@@ -21,6 +21,10 @@ w = 1 set is clean, it is worse (0.85-0.97 against 0.97-0.98).
 over several BED runs of the same demos (02_bed.py with other seeds): which bad subtasks GiB finds
 depends on BED's seed where BED must keep demos with errors.
 
+--rho auto sets rho without labels: by default (--rho-rule tolerance, label_free_rho) from a
+tolerance on the w = 1 demos' scores; with --rho-rule otsu (NOT the paper; README "The crowd's rho
+rule"; the Makefile's crowd) from Otsu's split of each subtask's log scores (otsu_rho).
+
 --method picks the mask (all applied the same way, as in the paper):
   gib             Eq. 4-6 + Eq. 2 (this file).
   all             keep every subtask ("All data").
