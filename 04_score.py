@@ -399,8 +399,11 @@ def otsu_rho(scores: np.ndarray, present: np.ndarray) -> int:
     sum over j of the upper classes' sizes. It reads only the scores' distribution, not the
     w = 1 demos' tolerance of label_free_rho, which stops short where many of those demos share
     one error (on the default crowd collection 6 of the 14 have a partial close). rho is a count
-    only: Eq. 2 then removes the rho highest-scoring subtasks over all j. Otsu always splits,
-    so on data with no bad subtask it still removes an upper class. Chosen on held-out crowd
+    only: Eq. 2 then removes the rho highest-scoring subtasks over all j. In plain words: each
+    subtask's sorted log scores are cut where they best separate into a low and a high group, and
+    rho counts the high groups. Otsu always splits (a subtask with two present instances always
+    gives one), so on data with no bad subtask it still removes a high group. Scores must be
+    positive (GiB's Mahalanobis scores are); one near zero would dominate its subtask's log scale. Chosen on held-out crowd
     collections 101-114 by |rho - #bad| / #bad, against label_free_rho and three global rules
     (README "The crowd's rho rule"; measurements/rho_rule/).
     """
@@ -776,8 +779,8 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--method", default="gib", choices=METHODS, help="which mask to make")
     p.add_argument("--rho", type=rho_arg, default=None,
-                   help="number of subtasks to remove (Eq. 2), or 'auto': the label-free rule of "
-                        "label_free_rho (needs no labels and no policy); required unless --summarize")
+                   help="number of subtasks to remove (Eq. 2), or 'auto': a label-free rule, needing no labels "
+                        "and no policy (--rho-rule says which); required unless --summarize")
     p.add_argument("--rho-rule", default="tolerance", choices=["tolerance", "otsu"],
                    help="--rho auto's rule: 'tolerance' counts the subtasks above a tolerance from the w = 1 "
                         "demos' out-of-sample scores (label_free_rho); 'otsu' (the Makefile's crowd; README "
@@ -896,6 +899,8 @@ def main(args):
     rho_was_auto = args.rho == "auto"
     if rho_was_auto and args.rho_rule == "otsu":  # the same rule for every method: GiB's scores set rho
         S = gib_pooled(x, args, with_rho=False)[0] if x.pool else gib_scored(x, args)[1]
+        require_finite(S[x.present], "GiB's scores of present subtasks (--rho-rule otsu)",
+                       f"not writing {out} (the previous file, if any, is left as it was); check {args.bed}")
         args.rho = otsu_rho(S, x.present)
         args.scoring_label += ", rho rule otsu"
         print(f"--rho auto --rho-rule otsu ({args.scoring_label}): rho = {args.rho} (the upper classes of "

@@ -13,7 +13,7 @@ SEEDS    ?= 0 1 2 3 4
 HARM_KINDS ?= dropped hesitation missed_grasp partial_close placed_outside pushed_object
 HARM_SEEDS ?= 0 1 2
 METHODS  ?= all oracle oracle_subtask bed deminf lof gib
-# rho: auto is 04's label-free rule (label_free_rho); an integer fixes it
+# rho: auto is 04's label-free rule (RHO_RULE below says which); an integer fixes it
 RHO      ?= auto
 # STEPS: 05's gradient steps (empty: 05's default, 12000, the largest budget of the learning
 # curve); e.g. make reproduce STEPS=3000 SEEDS=0 for a quick, undertrained look
@@ -80,11 +80,14 @@ $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
 
 # bed_m.txt records BED_M and changes only when it does, so that a new BED_M retrains BED;
-# bed_pool.txt records BED_POOL and RHO_RULE, so that a new BED_POOL or RHO_RULE rebuilds the masks
+# bed_pool.txt records BED_POOL, so that a new BED_POOL rebuilds the masks; rho_rule.txt records
+# RHO and RHO_RULE, so that a new rule rebuilds the --rho auto masks (not the rho sweep's fixed-rho ones)
 $(P)data/bed_m.txt: FORCE
 	@mkdir -p $(@D); echo "$(BED_M)" | cmp -s - $@ || echo "$(BED_M)" > $@
 $(P)data/bed_pool.txt: FORCE
-	@mkdir -p $(@D); echo "$(POOL_FILES) $(RHO_RULE_FLAG)" | cmp -s - $@ || echo "$(POOL_FILES) $(RHO_RULE_FLAG)" > $@
+	@mkdir -p $(@D); echo "$(POOL_FILES)" | cmp -s - $@ || echo "$(POOL_FILES)" > $@
+$(P)data/rho_rule.txt: FORCE
+	@mkdir -p $(@D); echo "$(RHO) $(RHO_RULE_FLAG)" | cmp -s - $@ || echo "$(RHO) $(RHO_RULE_FLAG)" > $@
 FORCE:
 
 $(P)data/bed.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
@@ -96,7 +99,7 @@ $(P)data/bed_s%.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.p
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
 
-$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/segments.npz 04_score.py gib/baselines.py
+$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/rho_rule.txt $(P)data/segments.npz 04_score.py gib/baselines.py
 	$(PY) 04_score.py --method $* --rho $(RHO) $(RHO_RULE_FLAG) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
 	    $(POOL_FLAG) --segments $(P)data/segments.npz --figures $(FIG) --out $@
 

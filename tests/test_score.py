@@ -754,6 +754,16 @@ def test_bed_pool_through_main(score, pipeline):
     assert not np.allclose(single["scores"][present], m["scores"][present])
     _, lm = run(score, pipeline, "lof", "auto", *pool)
     assert int(lm["rho"]) == rho
+    seen, real = [], score.otsu_rho
+    score.otsu_rho = lambda S, p: seen.append(S) or real(S, p)
+    try:
+        res_o, om = run(score, pipeline, "gib", "auto", "--rho-rule", "otsu", *pool)   # otsu on the POOLED scores
+    finally:
+        score.otsu_rho = real
+    np.testing.assert_allclose(seen[0][present], expect[present], rtol=1e-6)
+    assert int(om["rho"]) == score.otsu_rho(np.where(present, expect, 1.0), present)
+    np.testing.assert_allclose(om["scores"][present], expect[present], rtol=1e-5)
+    assert res_o["metrics"]["scoring"].endswith("pooled over 2 BED runs, rho rule otsu")
     _, fixed = run(score, pipeline, "gib", 2, *pool)
     np.testing.assert_array_equal(fixed["beta"], score.top_rho_beta(np.where(present, expect, -np.inf), present, 2))
     s1 = str(pipeline["tmp"] / "bed_s1.npz")
@@ -809,10 +819,13 @@ def test_otsu_rho_sums_each_subtasks_split_of_the_log_scores(score):
     assert score.otsu_rho(S, present) == expect
     assert score.otsu_upper_count(np.log(S[:, 0])) == 3 and score.otsu_upper_count(np.log(S[:19, 1])) == 7
     assert score.otsu_rho(np.where(present, S, 1.0), present) == expect   # the absent value does not matter
+    skew = np.exp(np.array([[0.0], [0.0], [0.0], [5.0], [5.0], [6.0]]))   # the split is of the LOG scores:
+    assert score.otsu_upper_count(skew[:, 0]) == 1                        # raw, the top value alone
+    assert score.otsu_rho(skew, np.ones_like(skew, bool)) == 3            # log, the top three
 
 
-def test_rho_rule_otsu_through_main(score, pipeline):
-    """--rho auto --rho-rule otsu: rho is otsu_rho of GiB's scores, the
+def test_rho_rule_otsu_through_main(score, pipeline, monkeypatch):
+    """--rho auto --rho-rule otsu: rho is otsu_rho of GiB's scores (main calls it with them), the
     same for LOF, the mask says which rule set it; with a fixed --rho the rule is refused."""
     _, m = run(score, pipeline, "gib", "auto", "--rho-rule", "otsu")
     seg = np.load(pipeline["seg"])
@@ -820,6 +833,13 @@ def test_rho_rule_otsu_through_main(score, pipeline):
     present = B[:, :, 1] > B[:, :, 0]
     expect = score.otsu_rho(np.where(present, m["scores"], 1.0), present)
     assert int(m["rho"]) == expect and int((m["beta"] == 0).sum()) == expect and "rho rule otsu" in str(m["scoring"])
+    seen = []
+    real = score.otsu_rho
+    monkeypatch.setattr(score, "otsu_rho", lambda S, p: seen.append((S, p)) or real(S, p) + 1)
+    _, m1 = run(score, pipeline, "gib", "auto", "--rho-rule", "otsu")   # the rule, not the tolerance, sets rho
+    assert int(m1["rho"]) == expect + 1 and len(seen) == 1
+    np.testing.assert_allclose(seen[0][0][present], m["scores"][present], rtol=1e-6)
+    monkeypatch.setattr(score, "otsu_rho", real)
     _, tol = run(score, pipeline, "gib", "auto")
     np.testing.assert_allclose(tol["scores"][present], m["scores"][present])   # the rule changes rho, not the scores
     assert "rho rule" not in str(tol["scoring"])
