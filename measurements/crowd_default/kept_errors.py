@@ -2,8 +2,9 @@
 
 For every mask with a trained policy: its full-task success (mean ± std over training seeds, from
 table.md and harm_table.md), the bad subtasks it keeps per error kind, and the good subtasks it
-removes (from detection.md, detection_m0.5.md: BED seed 0, label-free rho; detect_pooled/detection.md: the
-three BED runs pooled). Reads only the committed
+removes (from detection.md, detection_m0.5.md: BED seed 0, the tolerance rule's rho; detect_pooled/detection.md:
+the three BED runs pooled, the tolerance rule's rho 53; detect_otsu/detection.md: pooled, --rho-rule otsu's rho 77,
+the crowd's default, with LOF and DemInf at that rho). Reads only the committed
 tables in this folder, so it reruns anywhere; labels measure only.
 Usage (repository root): .venv/bin/python measurements/crowd_default/kept_errors.py > measurements/crowd_default/kept_errors.md
 """
@@ -21,8 +22,12 @@ DETECTION = {
     "LOF masked": ("detection.md", "LOF (per-subtask mean latent)"),
     "GiB masked": ("detection.md", "GiB [robust: phases 4, fit mcd, aggregate p90]"),
     "GiB masked (m 0.5)": ("detection_m0.5.md", "GiB [robust: phases 4, fit mcd, aggregate p90]"),
-    "GiB masked (pooled)": ("detect_pooled/detection.md",
-                            "GiB [robust: phases 4, fit mcd, aggregate p90, pooled over 3 BED runs]"),
+    "GiB masked (pooled, rho 53)": ("detect_pooled/detection.md",
+                                    "GiB [robust: phases 4, fit mcd, aggregate p90, pooled over 3 BED runs]"),
+    "GiB masked (pooled, rho otsu)": ("detect_otsu/detection.md", "GiB [robust: phases 4, fit mcd, aggregate p90, "
+                                      "pooled over 3 BED runs, rho rule otsu]"),
+    "LOF masked (pooled, rho otsu)": ("detect_otsu/detection.md", "LOF (per-subtask mean latent)"),
+    "DemInf masked (pooled, rho otsu)": ("detect_otsu/detection.md", "DemInf (whole demos, ~rho subtasks)"),
 }
 
 
@@ -70,9 +75,9 @@ def main():
         kinds = kinds or list(kept)
         out.append((label, r[full], r[per_seed], kept, good_removed))
     print("What each mask keeps, beside its policy's full-task success (crowd default, collection 0; "
-          "detection at BED seed 0, the label-free rho, or with the three BED runs pooled for '(pooled)'; 76 good "
-          "subtasks labelled). Made by kept_errors.py from table.md, harm_table.md, detection.md, "
-          "detection_m0.5.md and detect_pooled/detection.md.\n")
+          "detection at BED seed 0 and the tolerance rule's rho, or with the three BED runs pooled for '(pooled, rho 53)' "
+          "and, the crowd's default, '(pooled, rho otsu)' (rho 77); 76 good subtasks labelled). Made by kept_errors.py "
+          "from table.md, harm_table.md, detection.md, detection_m0.5.md, detect_pooled/ and detect_otsu/detection.md.\n")
     print("| mask | full task | per seed | " + " | ".join(f"{k} kept" for k in kinds)
           + " | bad kept | good removed |")
     print("|---|---|---|" + "---|" * len(kinds) + "---|---|")

@@ -2,15 +2,18 @@
 # Rebuild the crowd default's policy tables from the evaluations committed here
 # (evals_s<seed>/eval_<mask>_s<seed>.json, 12000 steps, 100 paired episodes each; BED's m = 0.3, the
 # Makefile's BED_M for the crowd; m0.5/evals_s<seed>/: GiB and BED at the earlier m = 0.5, rows "(m 0.5)";
-# pooled/evals_s<seed>/: GiB pooled over BED seeds 0-2, the crowd's default since BED_POOL, rows "(pooled)").
-#   table.md        every mask against the pooled GiB (the crowd's default mask); figure figures/crowd/success.png
+# pooled/evals_s<seed>/: GiB pooled over BED seeds 0-2 at the tolerance rule's rho 53, the crowd's mask from
+# BED_POOL until RHO_RULE, rows "(pooled, rho 53)"; otsu/evals_s<seed>/: GiB, LOF and DemInf with the same
+# pool at --rho-rule otsu's rho 77, the crowd's default since RHO_RULE, rows "(pooled, rho otsu)").
+#   table.md        every mask against GiB (pooled, rho otsu), the crowd's default mask; figure figures/crowd/success.png
 #   table_vs_gt.md  the same masks against the ground-truth subtask mask (Oracle (subtask))
 #   table_gib_vs_harm.md  GiB at m = 0.5 against the harm study's masks (is GiB's policy one of them?)
 #   harm_table.md   the ground-truth subtask mask, All data and each "+KIND" (one error kind put
 #                   back) against the ground-truth mask, with what GiB / LOF / DemInf remove of
 #                   each kind; figure figures/crowd/harm.png
-# Needs .venv; the harm table's detection column reads detect_pooled/ (04 on crowd/data with the crowd's
-# defaults: --bed-pool over BED seeds 0-2, rho 53; LOF, DemInf and the rest at that rho), committed here
+# Needs .venv; the harm table's detection column reads detect_otsu/ (04 on crowd/data with the crowd's
+# defaults: --bed-pool over BED seeds 0-2, --rho auto --rho-rule otsu, rho 77; LOF, DemInf and the rest at
+# that rho), committed here
 # Run from the repository root: bash measurements/crowd_default/summarize.sh
 set -euo pipefail
 M=measurements/crowd_default
@@ -26,9 +29,10 @@ for f in $M/evals_s*/eval_*_s*.json; do
   esac
 done
 # m0.5/: GiB and BED with BED's m = 0.5, the crowd's m before BED_M = 0.3; their own rows ("METHOD@m 0.5").
-# pooled/: GiB with --bed-pool over BED seeds 0, 1, 2, the crowd's mask since BED_POOL ("gib@pooled");
-# the rows "GiB" without a suffix are GiB on BED seed 0 alone, the crowd's mask before that.
-for sub in "m0.5:m 0.5:m0.5" "pooled:pooled:pooled"; do
+# pooled/: GiB with --bed-pool over BED seeds 0, 1, 2 at the tolerance rule's rho ("gib@pooled, rho 53");
+# otsu/: the same pool at --rho-rule otsu, the crowd's default ("gib@pooled, rho otsu", and LOF, DemInf at
+# that rho); the rows "GiB" without a suffix are GiB on BED seed 0 alone, the crowd's mask before pooling.
+for sub in "m0.5:m 0.5:m0.5" "pooled:pooled, rho 53:pooled" "otsu:pooled, rho otsu:otsu"; do
   IFS=: read -r dir tag stem <<< "$sub"
   for f in $M/$dir/evals_s*/eval_*_s*.json; do
     [ -e "$f" ] || continue
@@ -40,11 +44,11 @@ for sub in "m0.5:m 0.5:m0.5" "pooled:pooled:pooled"; do
     done
   done
 done
-MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference "gib@pooled" --figure figures/crowd/success.png
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference "gib@pooled, rho otsu" --figure figures/crowd/success.png
 cp "$tmp/main/table.md" $M/table.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference oracle_subtask --figure "$tmp/vs_gt.png"
 cp "$tmp/main/table.md" $M/table_vs_gt.md
-MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/harm" --reference oracle_subtask --detect $M/detect_pooled \
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/harm" --reference oracle_subtask --detect $M/detect_otsu \
     --figure figures/crowd/harm.png
 cp "$tmp/harm/table.md" $M/harm_table.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/gib_harm" --reference "gib@m 0.5" --figure "$tmp/gib_harm.png"

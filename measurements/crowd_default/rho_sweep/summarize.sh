@@ -1,12 +1,14 @@
 #!/bin/bash
 # #10's rho sweep on policy success, crowd default collection 0, GiB pooled over BED seeds 0-2
 # (the crowd's default scoring), 12000 steps, 100 paired episodes per training seed.
-# A measurement, not a choice: the crowd's rho is 04's label-free rule (RHO0, read from
-# ../detect_pooled/detect_gib.json: 53), chosen on held-out collections; this sweep only shows where
-# that rule lands on collection 0's curve.
+# A measurement, not a choice: the crowd's rho is 04's label-free --rho auto --rho-rule otsu (RHO0, read
+# from ../detect_otsu/detect_gib.json: 77), chosen on held-out collections (measurements/rho_rule/); the
+# tolerance rule, the crowd's rule before, gave RHO1 (../detect_pooled/detect_gib.json: 53). This sweep
+# only shows where the two land on collection 0's curve.
 #   rho 0      = the All data policy (beta all ones, the same mask as GiB at rho 0):
 #                ../evals_s<seed>/eval_all_s<seed>.json
-#   rho RHO0   = the pooled GiB policy at --rho auto: ../pooled/evals_s<seed>/eval_gib_s<seed>.json
+#   rho RHO0   = the pooled GiB policy at --rho auto --rho-rule otsu: ../otsu/evals_s<seed>/eval_gib_s<seed>.json
+#   rho RHO1   = the pooled GiB policy at the tolerance rule: ../pooled/evals_s<seed>/eval_gib_s<seed>.json
 #   the others = evals/eval_gib_rho<r>_s<seed>.json (04 --method gib --rho r with the same pool, 05, 06;
 #                `make rho-sweep CONFIG=crowd SEEDS=0 RHOS="30 60 90 120"` trains them as
 #                crowd/results/rho/eval_gib_rho<r>_s0.json)
@@ -21,13 +23,15 @@ M=measurements/crowd_default
 R=$M/rho_sweep
 PY=${PY:-.venv/bin/python}
 SEEDS=${SEEDS:-0}
-RHO0=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['rho'])" $M/detect_pooled/detect_gib.json)
+RHO0=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['rho'])" $M/detect_otsu/detect_gib.json)
+RHO1=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['rho'])" $M/detect_pooled/detect_gib.json)
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 mkdir -p "$tmp/sweep" "$tmp/table" "$tmp/detect"
 need() { [ -f "$1" ] || { echo "$1 not found: train and evaluate that rho and seed first (see this script's header)" >&2; exit 1; }; }
 for s in $SEEDS; do
   need $M/evals_s$s/eval_all_s$s.json; cp $M/evals_s$s/eval_all_s$s.json "$tmp/sweep/eval_gib_rho0_s$s.json"
-  need $M/pooled/evals_s$s/eval_gib_s$s.json; cp $M/pooled/evals_s$s/eval_gib_s$s.json "$tmp/sweep/eval_gib_rho${RHO0}_s$s.json"
+  need $M/otsu/evals_s$s/eval_gib_s$s.json; cp $M/otsu/evals_s$s/eval_gib_s$s.json "$tmp/sweep/eval_gib_rho${RHO0}_s$s.json"
+  need $M/pooled/evals_s$s/eval_gib_s$s.json; cp $M/pooled/evals_s$s/eval_gib_s$s.json "$tmp/sweep/eval_gib_rho${RHO1}_s$s.json"
 done
 for f in $R/evals/eval_gib_rho*_s*.json; do
   b=$(basename "$f" .json); r=${b#eval_gib_rho}; r=${r%_s*}
@@ -41,10 +45,12 @@ for f in "$tmp"/sweep/eval_gib_rho*_s*.json; do
       "$f" "$tmp/table/$b.json" "$r"
 done
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/table" --reference "gib@rho $RHO0" --figure "$tmp/table.png" > /dev/null
-# detection: detect/detect_gib_rho<r>.json (04 --detect-out at each rho); for rho RHO0 ../detect_pooled/
+# detection: detect/detect_gib_rho<r>.json (04 --detect-out at each rho); for rho RHO0 ../detect_otsu/
+# (also detect_gib.json: the default rho the figure marks), for RHO1 ../detect_pooled/
 cp $R/detect/detect_gib_rho*.json "$tmp/detect/"
-cp $M/detect_pooled/detect_gib.json "$tmp/detect/detect_gib.json"
-cp $M/detect_pooled/detect_gib.json "$tmp/detect/detect_gib_rho${RHO0}.json"
+cp $M/detect_otsu/detect_gib.json "$tmp/detect/detect_gib.json"
+cp $M/detect_otsu/detect_gib.json "$tmp/detect/detect_gib_rho${RHO0}.json"
+cp $M/detect_pooled/detect_gib.json "$tmp/detect/detect_gib_rho${RHO1}.json"
 MPLBACKEND=Agg $PY 06_eval.py --rho-sweep "$tmp/sweep" --detect "$tmp/detect" --out "$tmp/figure.png" > "$tmp/sweep.txt"
 cp "$tmp/table/table.md" $R/table.md; cp "$tmp/figure.png" $R/figure.png; grep -v "^wrote" "$tmp/sweep.txt" > $R/sweep.txt
 cat $R/sweep.txt
