@@ -2,7 +2,8 @@
 # Issue #13's "before and after": GiB's recall of each error kind, and GiB's and LOF's subtask AUROC,
 #   before:  the paper's scoring (Eq. 4-6 exactly) at the crowd's earlier BED m = 0.5, one BED run;
 #   robust:  --scoring robust at m = 0.3, one BED run (seed 0);
-#   pooled:  the crowd's defaults now: robust, m = 0.3, --bed-pool over BED seeds 0, 1, 2;
+#   pooled:  robust, m = 0.3, --bed-pool over BED seeds 0, 1, 2 (the crowd's defaults until RHO_RULE);
+#   otsu:    pooled, with --rho-rule otsu (the crowd's defaults now);
 # each at its label-free rho (--rho auto), LOF at GiB's rho, on the default crowd collection 0 and
 # the held-out crowd collections 101-103. Labels measure only. Usage (repository root, after
 # make crowd/data/segments.npz CONFIG=crowd; WORKDIR holds crowd_s<seed>/{demos.hdf5,segments.npz} for
@@ -19,10 +20,12 @@ bed() {  # bed D M SEED: the BED run's folder, trained if missing
   echo $O
 }
 for s in 0 101 102 103; do D=$W/crowd_s$s
-  for cfg in "paper 0.5 one" "robust 0.3 one" "robust 0.3 pooled"; do set -- $cfg; sc=$1; m=$2; how=$3
+  for cfg in "paper 0.5 one" "robust 0.3 one" "robust 0.3 pooled" "robust 0.3 otsu"; do set -- $cfg; sc=$1; m=$2; how=$3
     B=$(bed $D $m 0); O=$B/harmdet_${sc}_$how; mkdir -p $O
-    pool=$([ $how = pooled ] && echo "--bed-pool $(bed $D $m 1)/bed.npz $(bed $D $m 2)/bed.npz" || true)
-    $PY 04_score.py --method gib --scoring $sc --rho auto --data $D/demos.hdf5 --bed $B/bed.npz $pool \
+    pool=$([ $how != one ] && echo "--bed-pool $(bed $D $m 1)/bed.npz $(bed $D $m 2)/bed.npz" || true)
+    rule=$([ $how = otsu ] && echo "--rho-rule otsu" || true)
+    [ -f $O/detect_lof.json ] && continue   # done on an earlier run
+    $PY 04_score.py --method gib --scoring $sc --rho auto $rule --data $D/demos.hdf5 --bed $B/bed.npz $pool \
         --segments $D/segments.npz --figures "" --out $O/mask_gib.npz > $O/score_gib.log
     rho=$($PY -c "import numpy as np; print(int(np.load('$O/mask_gib.npz')['rho']))")
     $PY 04_score.py --method lof --rho $rho --data $D/demos.hdf5 --bed $B/bed.npz \

@@ -1,5 +1,5 @@
 """table.md of measurements/harm_detection/run.sh: per collection, before (paper scoring, m 0.5), robust
-scoring at m 0.3 on one BED run, and pooled over three (the crowd's defaults now), GiB's rho, GiB's and LOF's subtask AUROC and each method's removals by error kind
+scoring at m 0.3 on one BED run, pooled over three, and pooled with --rho-rule otsu (the crowd's defaults now), GiB's rho, GiB's and LOF's subtask AUROC and each method's removals by error kind
 at GiB's label-free rho, from 04's detect JSONs. Usage: python measurements/harm_detection/table.py WORKDIR"""
 import json
 import sys
@@ -8,7 +8,7 @@ W = sys.argv[1]
 KINDS = ["partial_close", "placed_outside", "dropped", "pushed_object", "missed_grasp", "hesitation"]
 print("GiB and LOF at GiB's label-free rho (measurements/harm_detection/run.sh). Before: `--scoring paper` at "
       "BED m = 0.5, BED seed 0; robust: `--scoring robust` at m = 0.3, BED seed 0; pooled: robust at m = 0.3 with "
-      "`--bed-pool` over BED seeds 0, 1, 2 (the crowd's defaults now). LOF sees BED seed 0's latents. Error-kind "
+      "`--bed-pool` over BED seeds 0, 1, 2, at the tolerance rule's rho; otsu: pooled, at `--rho-rule otsu`'s rho (the crowd's defaults now). LOF sees BED seed 0's latents. Error-kind "
       "columns: bad subtasks of that kind removed by GiB, by LOF, of those present. AUROC intervals: 95% bootstrap "
       "over demos, scores fixed.\n")
 print("| collection | scoring, m | rho / #bad | GiB AUROC | LOF AUROC | GiB above LOF | "
@@ -16,7 +16,8 @@ print("| collection | scoring, m | rho / #bad | GiB AUROC | LOF AUROC | GiB abov
 print("|---" * (6 + len(KINDS)) + "|")
 for s in ("0", "101", "102", "103"):
     for sc, m, how, label in (("paper", "0.5", "one", "before: paper, m 0.5"), ("robust", "0.3", "one", "robust, m 0.3"),
-                              ("robust", "0.3", "pooled", "pooled: robust, m 0.3, 3 BED runs")):
+                              ("robust", "0.3", "pooled", "pooled: robust, m 0.3, 3 BED runs"),
+                              ("robust", "0.3", "otsu", "otsu: pooled, rho rule otsu")):
         O = f"{W}/crowd_s{s}/m{m}/harmdet_{sc}_{how}"
         g, l = (json.load(open(f"{O}/detect_{meth}.json")) for meth in ("gib", "lof"))
         rk = lambda d, k: d["recall_per_error_kind"].get(k, dict(removed=0, total=0))  # noqa: E731
