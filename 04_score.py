@@ -398,7 +398,7 @@ def otsu_rho(scores: np.ndarray, present: np.ndarray) -> int:
     Otsu's threshold splits the log scores of its present instances into two classes; rho is the
     sum over j of the upper classes' sizes. It reads only the scores' distribution, not the
     w = 1 demos' tolerance of label_free_rho, which stops short where many of those demos share
-    one error (on the default crowd collection 6 of the 14 have a partial close). rho is a count
+    one error (on the default crowd collection 6 of the 14 have a bad close). rho is a count
     only: Eq. 2 then removes the rho highest-scoring subtasks over all j. In plain words: each
     subtask's sorted log scores are cut where they best separate into a low and a high group, and
     rho counts the high groups. Otsu always splits (a subtask with two present instances always
