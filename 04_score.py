@@ -403,9 +403,10 @@ def otsu_rho(scores: np.ndarray, present: np.ndarray) -> int:
     subtask's sorted log scores are cut where they best separate into a low and a high group, and
     rho counts the high groups. Otsu always splits (a subtask with two present instances always
     gives one), so on data with no bad subtask it still removes a high group. Scores must be
-    positive (GiB's Mahalanobis scores are); one near zero would dominate its subtask's log scale. Chosen on held-out crowd
-    collections 101-114 by |rho - #bad| / #bad, against label_free_rho and three global rules
-    (README "The crowd's rho rule"; measurements/rho_rule/).
+    positive (GiB's Mahalanobis scores are); one near zero would dominate its subtask's log
+    scale. Chosen on held-out crowd collections 101-114 by |rho - #bad| / #bad, against
+    label_free_rho and four other label-free rules (README "The crowd's rho rule";
+    measurements/rho_rule/).
     """
     log_S = np.log(np.maximum(np.asarray(scores, dtype=np.float64), 1e-300))
     return int(sum(otsu_upper_count(log_S[present[:, j], j]) for j in range(present.shape[1])))

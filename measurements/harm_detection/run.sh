@@ -9,6 +9,8 @@
 # make crowd/data/segments.npz CONFIG=crowd; WORKDIR holds crowd_s<seed>/{demos.hdf5,segments.npz} for
 # 101-103, as measurements/crowd_m_robust/run.sh writes them; BED runs that are missing are trained):
 #   bash measurements/harm_detection/run.sh [WORKDIR=/tmp/crowd_m]      (~30 min on 2 idle cores)
+# A stage whose folder already holds detect_lof.json is not scored again: delete the harmdet_* folders
+# to redo them after a change to 04.
 set -e
 W=${1:-/tmp/crowd_m}; PY=.venv/bin/python; OUT=measurements/harm_detection; export MUJOCO_GL=egl MPLBACKEND=Agg
 mkdir -p $W/crowd_s0

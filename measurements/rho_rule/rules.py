@@ -20,11 +20,7 @@ import common as C  # noqa: E402
 P = sc.SCORINGS["robust"]
 
 
-def otsu(v):
-    """Size of the upper class of Otsu's split of v (the split maximising n_lo n_hi (mean_hi - mean_lo)^2)."""
-    v = np.sort(v)
-    between = [i * (len(v) - i) * (v[i:].mean() - v[:i].mean()) ** 2 for i in range(1, len(v))]
-    return len(v) - (int(np.argmax(between)) + 1)
+otsu = sc.otsu_upper_count   # Otsu's split, the upper class's size: 04's own (--rho-rule otsu sums it per subtask)
 
 
 def gmm(v):
