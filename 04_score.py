@@ -840,8 +840,9 @@ def save_figures(fig_dir: Path, x: Inputs, m: dict, args, metrics):
     score_label = {"mean": "mean Mahalanobis d", "p90": "90th percentile of Mahalanobis d",
                    "sum": "sum of d / median good length"}[args.aggregate]
     pool = f", {1 + len(x.pool)} BED runs pooled" if x.pool else ""
+    rule = f", rho by the {args.rho_rule} rule" if args.rho_was_auto else ", rho fixed"
     plot_scores_ranked(fig_dir / "scores_ranked.png", scores, beta, x.present, x.gt_good, x.subtask_names,
-                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring}{pool})",
+                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring}{pool}{rule})",
                        score_label + (" (geometric mean of the runs)" if x.pool else ""))
     plot_latent_pca(fig_dir / "latent_pca.png", x.z, x.B, x.starts, x.gt_good, m["gaussians"], x.subtask_names,
                     args.cond_max, step_phase=step_phases(x.B, x.starts, args.phases))
@@ -897,7 +898,7 @@ def main(args):
         args.scoring_label += f", pooled over {1 + len(x.pool)} BED runs"
     N, k = x.present.shape
     n_present = int(x.present.sum())
-    rho_was_auto = args.rho == "auto"
+    rho_was_auto = args.rho_was_auto = args.rho == "auto"
     if rho_was_auto and args.rho_rule == "otsu":  # the same rule for every method: GiB's scores set rho
         S = gib_pooled(x, args, with_rho=False)[0] if x.pool else gib_scored(x, args)[1]
         require_finite(S[x.present], "GiB's scores of present subtasks (--rho-rule otsu)",

@@ -344,7 +344,7 @@ def plot_scores_ranked(path, scores, beta, present, gt_good, subtask_names, rho,
     ax.set_xlabel("rank (1 = most deviating subtask)")
     ax.set_ylabel(f"subtask score: {score_label}")
     a = "n/a" if auroc is None else f"{auroc:.3f}"
-    ax.set_title(f"{method}: every present subtask ranked by its score (AUROC vs ground truth {a})")
+    ax.set_title(f"{method}: every present subtask ranked by its score\n(AUROC vs ground truth {a})")
     ax.legend(fontsize=7, ncol=3, loc="upper right", bbox_to_anchor=(1.0, 0.9))
     fig.tight_layout()
     save_figure(fig, path)
