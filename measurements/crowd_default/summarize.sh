@@ -18,13 +18,16 @@
 set -euo pipefail
 M=measurements/crowd_default
 PY=${PY:-.venv/bin/python}
+HARM_SEEDS="0 1 2"  # the harm study's training seeds (the Makefile's HARM_SEEDS); more seeds of the references stay out of it
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 mkdir -p "$tmp/main" "$tmp/harm" "$tmp/gib_harm"
 for f in $M/evals_s*/eval_*_s*.json; do
   case "$(basename "$f")" in
     eval_oracle_subtask+*) cp "$f" "$tmp/harm/"; cp "$f" "$tmp/gib_harm/" ;;
     eval_gib_s*) cp "$f" "$tmp/main/"; cp "$f" "$tmp/gib_harm/" ;;
-    eval_oracle_subtask_s*|eval_all_s*) cp "$f" "$tmp/harm/"; cp "$f" "$tmp/main/" ;;
+    eval_oracle_subtask_s*|eval_all_s*)  # the harm study's references: its seeds only (the Makefile's HARM_SEEDS)
+      b=$(basename "$f" .json); case " $HARM_SEEDS " in *" ${b##*_s} "*) cp "$f" "$tmp/harm/" ;; esac
+      cp "$f" "$tmp/main/" ;;
     *) cp "$f" "$tmp/main/" ;;
   esac
 done
