@@ -28,23 +28,25 @@ Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
 -1 never attempted.
 
 Two named data sets (--config):
-  expert-rich  (the default) 40 expert + 30 lay demos from one pool of lay users ("lay"); every
-               lay demo has one or two bad subtasks. The expert demos alone are plenty.
-  crowd        the paper's study: five lay users (operators lay_1 ... lay_5), 60 demos, and
+  crowd        (the default) the paper's study: five lay users (operators lay_1 ... lay_5), 60 demos, and
                --n-expert expert demos (0 by default). Each user has persistent habits (speed,
                noise, heights, waits, place point, push height, drawn once; each demo varies a
                little around them) and an error propensity (mean 0.5 per subtask); errors are
                drawn per subtask from it, so some lay demos are error-free, most of the rest have
                one or two bad subtasks. A user gives up after a drop, a place outside or a partial
-               close (--give-up 1). Good data is scarce, and errors hurt the policy.
+               close (--give-up 1). Good data is scarce, and errors hurt the policy. Chosen by
+               the headroom study (README "Headroom study").
+  expert-rich  40 expert + 30 lay demos from one pool of lay users ("lay"); every lay demo has
+               one or two bad subtasks. The expert demos alone are plenty (the paper's Mug-like
+               case; the default until the crowd was measured).
 
 Reads:  nothing (the MuJoCo scene is built by gib/robot.py, gib/env.py)
 Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"),
         figures/collect_paths.png, figures/collect_frames.png (when rendering works)
 
 Example:
-    python 01_collect.py --n-expert 40 --n-lay 30 --seed 0 --obs lowdim --out data/demos.hdf5
-    python 01_collect.py --config crowd --out crowd/data/demos.hdf5
+    python 01_collect.py --seed 0 --obs lowdim --out data/demos.hdf5    # the crowd
+    python 01_collect.py --config expert-rich --out expert-rich/data/demos.hdf5
 """
 
 import argparse
@@ -616,7 +618,7 @@ def build_parser():
         description="Stage 01: collect expert and simulated lay-user demonstrations of the drawer task "
                     "into a robomimic-layout HDF5 (data/demos.hdf5).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--config", default="expert-rich", choices=sorted(CONFIGS),
+    p.add_argument("--config", default="crowd", choices=sorted(CONFIGS),
                    help="named data set: " + "; ".join(f"{k}: {v['n_expert']} expert + {v['n_lay']} lay demos"
                                                        + (f" from {v['lay_users']} users" if v["lay_users"] else "")
                                                        for k, v in CONFIGS.items()))

@@ -12,7 +12,7 @@ d over its steps; the rho highest-scoring subtasks get beta_ij = 0, all others 1
 each (--phases 4), each Gaussian is fitted by scikit-learn's MinCovDet, robust to the bad
 steps among the w = 1 demos (--fit mcd), and a subtask's score is the 90th percentile of its
 d (--aggregate p90). It is for data where good demos are scarce and BED must keep demos with
-errors (the Makefile uses it for CONFIG=crowd): on held-out crowd collections it lifts GiB's
+errors (the Makefile uses it for the crowd, its default data set): on held-out crowd collections it lifts GiB's
 AUROC from 0.86-0.91 to 0.97-0.99 and finds the partial closes, the error that costs the
 policy most, which the paper's scoring misses; on held-out expert-rich collections, whose
 w = 1 set is clean, it is worse (0.85-0.97 against 0.97-0.98).
@@ -56,10 +56,11 @@ Writes: data/mask_<method>.npz  demo_names (N,) str, scores (N,k) float32 (highe
         figures/scores_ranked.png, figures/latent_pca.png, figures/mahalanobis_<demo>.png (gib)
 
 Example:
-    python 04_score.py --method gib --rho 40 --data data/demos.hdf5 --bed data/bed.npz \\
-        --segments data/segments.npz --out data/mask_gib.npz
-    python 04_score.py --method gib --rho auto --scoring robust --data crowd/data/demos.hdf5 \\
-        --bed crowd/data/bed.npz --segments crowd/data/segments.npz --out crowd/data/mask_gib.npz
+    python 04_score.py --method gib --rho 40     # the paper's Eq. 4-6 on data/, rho fixed
+    # what make reproduce runs on the crowd (the default data set):
+    python 04_score.py --method gib --rho auto --rho-rule otsu --scoring robust --data data/demos.hdf5 \\
+        --bed data/bed.npz --bed-pool data/bed_s1.npz data/bed_s2.npz --segments data/segments.npz \\
+        --out data/mask_gib.npz
 """
 from __future__ import annotations
 

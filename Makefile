@@ -44,11 +44,12 @@ TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py
 EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 
 # ---- the data set ----------------------------------------------------------
-# CONFIG names 01's data set (01_collect.py --help): expert-rich (the default: 40 expert + 30 lay
-# demos, into data/ runs/ results/ figures/) or crowd (five lay users, 60 demos, into
-# crowd/data/ crowd/runs/ crowd/results/ crowd/figures/, so the two never overwrite each other).
-CONFIG ?= expert-rich
-P := $(if $(filter expert-rich,$(CONFIG)),,$(CONFIG)/)
+# CONFIG names 01's data set (01_collect.py --help): crowd (the default, chosen by the headroom study:
+# five lay users, 60 demos, into data/ runs/ results/ figures/) or expert-rich (40 expert + 30 lay
+# demos, the paper's Mug-like case, into expert-rich/data/ expert-rich/runs/ expert-rich/results/
+# expert-rich/figures/, so the two never overwrite each other).
+CONFIG ?= crowd
+P := $(if $(filter crowd,$(CONFIG)),,$(CONFIG)/)
 FIG := $(P)figures
 # SCORING: 04's GiB scoring. The crowd (good demos scarce, BED keeps demos with errors) uses
 # --scoring robust (phase Gaussians, MinCovDet, p90); the expert-rich set the paper's Eq. 4-6.
@@ -149,7 +150,7 @@ rho-sweep: $(VENV)/.installed
 	    --out $(FIG)/rho_sweep.png  # --detect (marks, precision / recall) only where 04 had labels to measure
 
 # ---- which errors hurt (issue #13): the ground-truth subtask mask with one error kind put back ----
-# make harm CONFIG=crowd: per kind, a policy per seed on the ground-truth mask plus that kind's bad
+# make harm (on the crowd, the default): per kind, a policy per seed on the ground-truth mask plus that kind's bad
 # subtasks; the table compares each with the ground-truth mask (and All data: every kind put back),
 # beside what GiB, LOF and DemInf remove of that kind. results/harm/table.md, figures/harm.png.
 # (HARM_KINDS and HARM_SEEDS are set at the top; a kind absent from the data is refused by 04)
@@ -246,7 +247,7 @@ LC_DENOISERS ?= unet
 LC := lc
 
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --seed $(LC_COLLECT) --out $@ --figures ""
+	$(PY) 01_collect.py --config expert-rich --seed $(LC_COLLECT) --out $@ --figures ""  # measured on it
 $(LC)/data/bed.npz: $(LC)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0 --figures ""
 $(LC)/data/segments.npz: $(LC)/data/demos.hdf5 03_segment.py
@@ -273,4 +274,4 @@ learning-curve: $(VENV)/.installed
 	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out figures/learning_curve.png | tee $(LC)/learning_curve.txt
 
 clean:
-	rm -rf data runs results crowd headroom  # not lc/: the learning curve's policies take hours
+	rm -rf data runs results expert-rich headroom  # not lc/: the learning curve's policies take hours

@@ -189,8 +189,11 @@ def test_configs_give_up(c):
     assert (args.n_expert, args.n_lay, args.lay_users, args.error_rate, args.give_up) == (0, 60, 5, 0.5, 1.0)
     args = c.resolve_config(c.build_parser().parse_args(["--config", "crowd", "--give-up", "original"]))
     assert args.give_up == "original"  # main() maps it to the generator's original chances
-    args = c.resolve_config(c.build_parser().parse_args([]))
-    assert args.config == "expert-rich" and args.give_up is None
+    args = c.resolve_config(c.build_parser().parse_args([]))  # the crowd is the default data set
+    assert args.config == "crowd"
+    assert (args.n_expert, args.n_lay, args.lay_users, args.error_rate, args.give_up) == (0, 60, 5, 0.5, 1.0)
+    args = c.resolve_config(c.build_parser().parse_args(["--config", "expert-rich"]))
+    assert (args.n_expert, args.n_lay, args.lay_users, args.give_up) == (40, 30, 0, None)
 
 
 def test_incomplete_demo_labels_never_attempted(c, env):
@@ -218,7 +221,7 @@ def test_lay_plan_every_demo_has_a_bad_subtask(c):
 def small_h5(c, tmp_path_factory):
     d = tmp_path_factory.mktemp("collect")
     out = d / "demos.hdf5"
-    args = c.build_parser().parse_args(["--n-expert", "2", "--n-lay", "4", "--seed", "3",
+    args = c.build_parser().parse_args(["--config", "expert-rich", "--n-expert", "2", "--n-lay", "4", "--seed", "3",
                                         "--out", str(out), "--figures", str(d / "figs")])
     c.main(args)
     return out
@@ -290,7 +293,7 @@ def test_collection_is_deterministic(c, tmp_path):
     outs = []
     for i in range(2):
         out = tmp_path / f"d{i}.hdf5"
-        c.main(c.build_parser().parse_args(["--n-expert", "1", "--n-lay", "2", "--seed", "5",
+        c.main(c.build_parser().parse_args(["--config", "expert-rich", "--n-expert", "1", "--n-lay", "2", "--seed", "5",
                                             "--out", str(out), "--figures", ""]))
         outs.append(out)
     with h5py.File(outs[0], "r") as a, h5py.File(outs[1], "r") as b:
@@ -303,7 +306,7 @@ def test_collection_is_deterministic(c, tmp_path):
 def test_image_observations(c, tmp_path):
     out = tmp_path / "img.hdf5"
     try:
-        c.main(c.build_parser().parse_args(["--n-expert", "1", "--n-lay", "0", "--obs", "image",
+        c.main(c.build_parser().parse_args(["--config", "expert-rich", "--n-expert", "1", "--n-lay", "0", "--obs", "image",
                                             "--image-size", "32", "--out", str(out), "--figures", ""]))
     except Exception as exc:  # pragma: no cover - machines without OpenGL
         pytest.skip(f"rendering unavailable: {exc}")
@@ -368,7 +371,8 @@ def test_expert_rich_config_reproduces_the_old_data_set(c, tmp_path):
     import hashlib
 
     out = tmp_path / "old.hdf5"
-    c.main(c.build_parser().parse_args(["--n-expert", "2", "--n-lay", "4", "--seed", "3", "--out", str(out),
+    c.main(c.build_parser().parse_args(["--config", "expert-rich", "--n-expert", "2", "--n-lay", "4", "--seed", "3",
+                                        "--out", str(out),
                                         "--figures", ""]))
     h = hashlib.sha256()
     with h5py.File(out, "r") as f:

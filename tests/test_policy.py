@@ -192,7 +192,7 @@ def test_train_then_evaluate_round_trip(stage, tmp_path):
     collect = stage("01_collect")
     h5 = tmp_path / "demos.hdf5"
     collect.main(collect.build_parser().parse_args(
-        ["--n-expert", "3", "--n-lay", "1", "--seed", "0", "--out", str(h5), "--figures", ""]))
+        ["--config", "expert-rich", "--n-expert", "3", "--n-lay", "1", "--seed", "0", "--out", str(h5), "--figures", ""]))
     write_mask(h5, tmp_path / "mask_gib.npz", lambda d: np.where(d["gt_subtask_good"] == 0, 0, 1), method="gib")
     stage("05_train_policy").main(train_args(stage, h5, tmp_path / "mask_gib.npz", tmp_path / "p.pt", steps=5, seed=3))
     ev = stage("06_eval")
@@ -224,7 +224,7 @@ def test_episode_outcome_does_not_depend_on_the_number_of_episodes(stage, tmp_pa
     collect = stage("01_collect")
     h5 = tmp_path / "demos.hdf5"
     collect.main(collect.build_parser().parse_args(
-        ["--n-expert", "2", "--n-lay", "1", "--seed", "0", "--out", str(h5), "--figures", ""]))
+        ["--config", "expert-rich", "--n-expert", "2", "--n-lay", "1", "--seed", "0", "--out", str(h5), "--figures", ""]))
     write_mask(h5, tmp_path / "m.npz", lambda d: np.ones(3))
     stage("05_train_policy").main(train_args(stage, h5, tmp_path / "m.npz", tmp_path / "p.pt", steps=5))
     ev = stage("06_eval")

@@ -576,9 +576,10 @@ def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipel
 
 
 def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
-    """make's 04 calls pass --scoring: robust for CONFIG=crowd, the paper's for the expert-rich default;
-    the crowd's pool BED seeds 1 and 2 with seed 0's run (--bed-pool), the expert-rich set's do not
-    (a dry run, nothing is built)."""
+    """make's 04 calls pass --scoring: robust for the crowd (the default CONFIG, into data/), the paper's
+    for CONFIG=expert-rich (into expert-rich/data/); the crowd's pool BED seeds 1 and 2 with seed 0's
+    run (--bed-pool), the expert-rich set's do not (a dry run, nothing is built)."""
+    import os
     import shutil
     import subprocess
 
@@ -586,11 +587,13 @@ def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
 
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
-    for config, target, want, pool in (("crowd", "crowd/data/mask_gib.npz", "robust",
-                                        ["crowd/data/bed_s1.npz", "crowd/data/bed_s2.npz"]),
-                                       ("expert-rich", "data/mask_gib.npz", "paper", None)):
-        out = subprocess.run(["make", "-n", "-B", "-C", str(ROOT), f"CONFIG={config}", target],
-                             capture_output=True, text=True)
+    crowd_pool = ["data/bed_s1.npz", "data/bed_s2.npz"]
+    for config, target, want, pool in ((None, "data/mask_gib.npz", "robust", crowd_pool),
+                                       ("crowd", "data/mask_gib.npz", "robust", crowd_pool),
+                                       ("expert-rich", "expert-rich/data/mask_gib.npz", "paper", None)):
+        out = subprocess.run(["make", "-n", "-B", "-C", str(ROOT), target] + ([f"CONFIG={config}"] if config else []),
+                             capture_output=True, text=True, env={k: v for k, v in os.environ.items()
+                                  if k not in ("CONFIG", "MAKEFLAGS", "MFLAGS", "MAKELEVEL")})
         assert out.returncode == 0, out.stderr
         line = [x for x in out.stdout.replace("\\\n", " ").splitlines() if "04_score.py --method gib" in x]
         assert len(line) == 1, out.stdout

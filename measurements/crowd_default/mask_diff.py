@@ -3,7 +3,7 @@
 how many subtasks, and the steps each keeps. Says which harm row GiB's policy should be compared
 with; the two policies themselves are compared in table_gib_vs_harm.md (summarize.sh).
 Needs both masks:
-    make crowd/data/mask_gib.npz crowd/data/harm/mask_oracle_subtask+partial_close.npz CONFIG=crowd
+    make data/mask_gib.npz data/harm/mask_oracle_subtask+partial_close.npz
 Run from the repository root:
     .venv/bin/python measurements/crowd_default/mask_diff.py > measurements/crowd_default/mask_diff.txt
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-D = Path("crowd/data")
+D = Path("data")  # the crowd, make's default (crowd/data before the default moved)
 g = dict(np.load(D / "mask_gib.npz"))
 h = dict(np.load(D / "harm" / "mask_oracle_subtask+partial_close.npz"))
 names = [str(n) for n in g["demo_names"]]

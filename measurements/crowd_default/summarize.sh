@@ -5,13 +5,13 @@
 # pooled/evals_s<seed>/: GiB pooled over BED seeds 0-2 at the tolerance rule's rho 53, the crowd's mask from
 # BED_POOL until RHO_RULE, rows "(pooled, rho 53)"; otsu/evals_s<seed>/: GiB, LOF and DemInf with the same
 # pool at --rho-rule otsu's rho 77, the crowd's default since RHO_RULE, rows "(pooled, rho otsu)").
-#   table.md        every mask against GiB (pooled, rho otsu), the crowd's default mask; figure figures/crowd/success.png
+#   table.md        every mask against GiB (pooled, rho otsu), the crowd's default mask; figure figures/success.png
 #   table_vs_gt.md  the same masks against the ground-truth subtask mask (Oracle (subtask))
 #   table_gib_vs_harm.md  GiB at m = 0.5 against the harm study's masks (is GiB's policy one of them?)
 #   harm_table.md   the ground-truth subtask mask, All data and each "+KIND" (one error kind put
 #                   back) against the ground-truth mask, with what GiB / LOF / DemInf remove of
-#                   each kind; figure figures/crowd/harm.png
-# Needs .venv; the harm table's detection column reads detect_otsu/ (04 on crowd/data with the crowd's
+#                   each kind; figure figures/harm.png
+# Needs .venv; the harm table's detection column reads detect_otsu/ (04 on data/ (crowd/data before the default moved) with the crowd's
 # defaults: --bed-pool over BED seeds 0-2, --rho auto --rho-rule otsu, rho 77; LOF, DemInf and the rest at
 # that rho), committed here
 # Run from the repository root: bash measurements/crowd_default/summarize.sh
@@ -47,13 +47,13 @@ for sub in "m0.5:m 0.5:m0.5" "pooled:pooled, rho 53:pooled" "otsu:pooled, rho ot
     done
   done
 done
-MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference "gib@pooled, rho otsu" --figure figures/crowd/success.png
+MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference "gib@pooled, rho otsu" --figure figures/success.png
 cp "$tmp/main/table.md" $M/table.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/main" --reference oracle_subtask --figure "$tmp/vs_gt.png"
 cp "$tmp/main/table.md" $M/table_vs_gt.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/harm" --reference oracle_subtask --detect $M/detect_otsu \
-    --figure figures/crowd/harm.png
+    --figure figures/harm.png
 cp "$tmp/harm/table.md" $M/harm_table.md
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$tmp/gib_harm" --reference "gib@m 0.5" --figure "$tmp/gib_harm.png"
 cp "$tmp/gib_harm/table.md" $M/table_gib_vs_harm.md
-echo "wrote $M/table.md, $M/table_vs_gt.md, $M/table_gib_vs_harm.md, $M/harm_table.md, figures/crowd/success.png, figures/crowd/harm.png"
+echo "wrote $M/table.md, $M/table_vs_gt.md, $M/table_gib_vs_harm.md, $M/harm_table.md, figures/success.png, figures/harm.png"

@@ -6,7 +6,7 @@
 #   otsu:    pooled, with --rho-rule otsu (the crowd's defaults now);
 # each at its label-free rho (--rho auto), LOF at GiB's rho, on the default crowd collection 0 and
 # the held-out crowd collections 101-103. Labels measure only. Usage (repository root, after
-# make crowd/data/segments.npz CONFIG=crowd; WORKDIR holds crowd_s<seed>/{demos.hdf5,segments.npz} for
+# make data/segments.npz; WORKDIR holds crowd_s<seed>/{demos.hdf5,segments.npz} for
 # 101-103, as measurements/crowd_m_robust/run.sh writes them; BED runs that are missing are trained):
 #   bash measurements/harm_detection/run.sh [WORKDIR=/tmp/crowd_m]      (~30 min on 2 idle cores)
 # A stage whose folder already holds detect_lof.json is not scored again: delete the harmdet_* folders
@@ -14,8 +14,8 @@
 set -e
 W=${1:-/tmp/crowd_m}; PY=.venv/bin/python; OUT=measurements/harm_detection; export MUJOCO_GL=egl MPLBACKEND=Agg
 mkdir -p $W/crowd_s0
-ln -sf $(realpath crowd/data/demos.hdf5) $W/crowd_s0/demos.hdf5
-ln -sf $(realpath crowd/data/segments.npz) $W/crowd_s0/segments.npz
+ln -sf $(realpath data/demos.hdf5) $W/crowd_s0/demos.hdf5
+ln -sf $(realpath data/segments.npz) $W/crowd_s0/segments.npz
 bed() {  # bed D M SEED: the BED run's folder, trained if missing
   local O=$1/m$2$([ $3 = 0 ] || echo _bed$3); mkdir -p $O
   [ -f $O/bed.npz ] || $PY 02_bed.py --data $1/demos.hdf5 --out $O/bed.npz --seed $3 --m $2 --figures "" > $O/bed.log

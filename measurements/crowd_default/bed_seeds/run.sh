@@ -2,11 +2,11 @@
 # Detection on the default crowd collection across BED seeds (02 --seed 0 1 2 at the crowd's m = 0.3):
 # GiB (--scoring robust, label-free rho), LOF and DemInf at that rho (04 --rho auto), BED and the Oracle;
 # then their mean +- std over the seeds and the per-seed values in table.md.
-# Labels measure only. Usage (repository root, after make crowd/data/detection.md CONFIG=crowd):
+# Labels measure only. Usage (repository root, after make data/detection.md):
 #   bash measurements/crowd_default/bed_seeds/run.sh [WORKDIR=/tmp/bed_seeds]   (about 7 min for the three seeds, beside two trainings)
 set -e
 W=${1:-/tmp/bed_seeds}; PY=.venv/bin/python; OUT=measurements/crowd_default/bed_seeds
-D=crowd/data; export MPLBACKEND=Agg
+D=data; export MPLBACKEND=Agg  # the crowd, make's default (crowd/data before the default moved)
 for s in 0 1 2; do O=$W/s$s; mkdir -p $O
   [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed $s --m 0.3 --figures "" > $O/bed.log
   for m in gib lof deminf bed oracle; do

@@ -10,8 +10,8 @@
 #   rho RHO0   = the pooled GiB policy at --rho auto --rho-rule otsu: ../otsu/evals_s<seed>/eval_gib_s<seed>.json
 #   rho RHO1   = the pooled GiB policy at the tolerance rule: ../pooled/evals_s<seed>/eval_gib_s<seed>.json
 #   the others = evals/eval_gib_rho<r>_s<seed>.json (04 --method gib --rho r with the same pool, 05, 06;
-#                `make rho-sweep CONFIG=crowd SEEDS=0 RHOS="30 60 90 120"` trains them as
-#                crowd/results/rho/eval_gib_rho<r>_s0.json)
+#                `make rho-sweep SEEDS=0 RHOS="30 60 90 120"` trains them as
+#                results/rho/eval_gib_rho<r>_s0.json; crowd/results/rho/ before the default moved)
 # SEEDS (default 0): the training seeds used, every one needed at every rho, so that each point of the
 # figure and each row of the table has the same seeds.
 # Writes table.md (every rho against RHO0, paired by episode, 95% bootstrap over seeds and episodes),
