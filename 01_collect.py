@@ -42,11 +42,12 @@ Two named data sets (--config):
 
 Reads:  nothing (the MuJoCo scene is built by gib/robot.py, gib/env.py)
 Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"),
-        figures/collect_paths.png, figures/collect_frames.png (when rendering works)
+        figures/collect_paths.png, figures/collect_frames.png (when rendering works),
+        figures/collect_users.png (with lay users: the crowd)
 
 Example:
     python 01_collect.py --seed 0 --obs lowdim --out data/demos.hdf5    # the crowd
-    python 01_collect.py --config expert-rich --out expert-rich/data/demos.hdf5
+    python 01_collect.py --config expert-rich --out expert-rich/data/demos.hdf5 --figures figures/expert-rich
 """
 
 import argparse

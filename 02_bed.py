@@ -34,6 +34,7 @@ Writes: data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
 
 Example:
   python 02_bed.py --data data/demos.hdf5 --out data/bed.npz --seed 0
+  python 02_bed.py --m 0.3                         # what make uses for the crowd; 0.5 (the default) is 'no idea'
   python 02_bed.py --m 0.5 --epochs 1000          # expect half the demos to be good
 """
 from __future__ import annotations

@@ -56,7 +56,8 @@ Writes: data/mask_<method>.npz  demo_names (N,) str, scores (N,k) float32 (highe
         figures/scores_ranked.png, figures/latent_pca.png, figures/mahalanobis_<demo>.png (gib)
 
 Example:
-    python 04_score.py --method gib --rho 40     # the paper's Eq. 4-6 on data/, rho fixed
+    python 04_score.py --method gib --rho 40     # the paper's Eq. 4-6 on data/, rho fixed (overwrites
+    #                                              data/mask_gib.npz and 04's figures; --out and --figures '' keep them)
     # what make reproduce runs on the crowd (the default data set):
     python 04_score.py --method gib --rho auto --rho-rule otsu --scoring robust --data data/demos.hdf5 \\
         --bed data/bed.npz --bed-pool data/bed_s1.npz data/bed_s2.npz --segments data/segments.npz \\

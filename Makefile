@@ -47,10 +47,10 @@ EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 # CONFIG names 01's data set (01_collect.py --help): crowd (the default, chosen by the headroom study:
 # five lay users, 60 demos, into data/ runs/ results/ figures/) or expert-rich (40 expert + 30 lay
 # demos, the paper's Mug-like case, into expert-rich/data/ expert-rich/runs/ expert-rich/results/
-# expert-rich/figures/, so the two never overwrite each other).
+# figures/expert-rich/, so the two never overwrite each other).
 CONFIG ?= crowd
 P := $(if $(filter crowd,$(CONFIG)),,$(CONFIG)/)
-FIG := $(P)figures
+FIG := $(if $(P),figures/$(CONFIG),figures)
 # SCORING: 04's GiB scoring. The crowd (good demos scarce, BED keeps demos with errors) uses
 # --scoring robust (phase Gaussians, MinCovDet, p90); the expert-rich set the paper's Eq. 4-6.
 # Each chosen on held-out collections of its config (README "Scoring").
@@ -236,8 +236,8 @@ headroom: $(VENV)/.installed
 	@cat $(HR)/headroom.md
 
 # ---- learning curve: full-task success against the training budget ------------------
-# On collection seed LC_COLLECT (not the default data's 0), so the budget is not chosen on the
-# data the table reports. One policy per (denoiser, mask, budget, seed): the cosine schedule
+# On expert-rich collection seed LC_COLLECT (not collection 0, which the tables report), so the
+# budget is not chosen on the data the tables report. One policy per (denoiser, mask, budget, seed): the cosine schedule
 # depends on the budget, so a longer run's early checkpoint is not a shorter run.
 LC_COLLECT   ?= 1
 LC_MASKS     ?= oracle all
