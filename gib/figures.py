@@ -250,13 +250,21 @@ def plot_segments(path, names, demos, hb, eb, widths, subtask_names, stats, by_g
     k = len(subtask_names)
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown"]
     err = np.abs(hb[:, :k - 1, 1] - eb[:, :k - 1, 1]).sum(axis=1)
+    # the left panel shows a clean reference demo: the first expert demo, else (the crowd has no expert)
+    # the first demo without a labelled error, else demo 0
     expert_ix = [i for i, d in enumerate(demos) if d["operator"] == "expert"]
-    ex = expert_ix[0] if expert_ix else 0
+    clean_ix = [i for i, d in enumerate(demos) if d["gt_errors"] is not None and not any(d["gt_errors"])]
+    if expert_ix:
+        ex, ex_label = expert_ix[0], "an expert demo"
+    elif clean_ix:
+        ex, ex_label = clean_ix[0], "a demo with no labelled error"
+    else:
+        ex, ex_label = 0, "the first demo"
     others = [i for i in range(len(demos)) if i != ex] or [ex]
     worst = others[int(np.argmax(err[others]))]
     fig = plt.figure(figsize=(13, 8.5))
     gs = fig.add_gridspec(2, 2, height_ratios=[1, 1])
-    for col, (i, label) in enumerate([(ex, "an expert demo"), (worst, "the demo the heuristic gets most wrong")]):
+    for col, (i, label) in enumerate([(ex, ex_label), (worst, "the demo the heuristic gets most wrong")]):
         ax = fig.add_subplot(gs[0, col])
         z = demos[i]["obs"]["robot0_eef_pos"][:, 2]
         t = np.arange(len(z))
