@@ -336,7 +336,8 @@ def report(data, w, w_binary, log=print):
                        else float("nan"))
         log(f"w_binary = 0 against demos with a bad subtask: precision {metrics['precision']:.3f} "
             f"({tp}/{rejected.sum()} rejected have one), recall {metrics['recall']:.3f} "
-            f"({tp}/{bad.sum()} rejected); experts kept at w=1: {metrics['expert_kept']:.3f}")
+            f"({tp}/{bad.sum()} rejected)"
+            + (f"; experts kept at w=1: {metrics['expert_kept']:.3f}" if (groups == "expert").any() else "; no expert demos"))
         free = groups == "lay, error-free"
         if free.any():
             metrics["error_free_lay_kept"] = float((w_binary[free] == 1).mean())
