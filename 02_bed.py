@@ -331,13 +331,13 @@ def report(data, w, w_binary, log=print):
     if set(groups) <= {"expert", "lay, bad subtask", "lay, error-free"} and bad.any():
         rejected = w_binary == 0
         tp = int((bad & rejected).sum())
+        expert = groups == "expert"
         metrics.update(precision=tp / max(1, rejected.sum()), recall=tp / bad.sum(),
-                       expert_kept=float((w_binary[groups == "expert"] == 1).mean()) if (groups == "expert").any()
-                       else float("nan"))
+                       expert_kept=float((w_binary[expert] == 1).mean()) if expert.any() else float("nan"))
         log(f"w_binary = 0 against demos with a bad subtask: precision {metrics['precision']:.3f} "
             f"({tp}/{rejected.sum()} rejected have one), recall {metrics['recall']:.3f} "
-            f"({tp}/{bad.sum()} rejected)"
-            + (f"; experts kept at w=1: {metrics['expert_kept']:.3f}" if (groups == "expert").any() else "; no expert demos"))
+            f"({tp}/{bad.sum()} rejected); "
+            + (f"experts kept at w=1: {metrics['expert_kept']:.3f}" if expert.any() else "no expert demos"))
         free = groups == "lay, error-free"
         if free.any():
             metrics["error_free_lay_kept"] = float((w_binary[free] == 1).mean())
