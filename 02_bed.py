@@ -25,7 +25,8 @@ w-weighted mean of the z_i brought to one common length. Each w_i is clipped to
 [0, 1] after every step and rounded to give w_binary (1 good, 0 bad).
 
 Reads:  data/demos.hdf5 (stage 01; any robomimic-layout file with actions and obs)
-Writes: data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
+Writes: (for --seed 0 and again for each of --pool-seeds 1 2, as data/bed_s1.npz, data/bed_s2.npz)
+        data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
                        z (sum T_i, latent_dim) float32, episode_ends (N,) int64, run_id str (a hash of w, z and the arguments)
         data/bed.pt    encoder phi (config, weights, standardisation): gib.nets.load_bed_encoder;
                        its run_id is the .npz's (04_score.py and load_bed_encoder refuse a pair from
@@ -33,9 +34,8 @@ Writes: data/bed.npz   demo_names (N,) str, w (N,) float32, w_binary (N,) int8,
         figures/bed_weights.png, figures/bed_loss.png
 
 Example:
-  python 02_bed.py --data data/demos.hdf5 --out data/bed.npz --seed 0
-  python 02_bed.py --m 0.3                         # what make uses for the crowd; 0.5 (the default) is 'no idea'
-  python 02_bed.py --m 0.5 --epochs 1000          # expect half the demos to be good
+  python 02_bed.py                                 # the default: m = 0.3, seeds 0, 1, 2 into data/bed*.npz
+  python 02_bed.py --m 0.5 --pool-seeds            # one run, the paper's (and the expert-rich set's) m
 """
 from __future__ import annotations
 
@@ -47,11 +47,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
+from gib.progress import progress_bar
 
 from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
                     load_demos, obs_keys_of, require_file, require_finite, run_cli, save_npz, save_torch,
                     seed_everything)
+from gib.scoring import POOL_SEEDS, bed_run_path
 from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
                       with_deltas)
 
@@ -217,7 +218,7 @@ def train_bed(data, args) -> Bed:
     bed.hist_w[0] = w.detach().numpy()
     bed.hist_terms = np.zeros((args.epochs, 5), np.float64)
     bed.hist_r = np.zeros((args.epochs, N), np.float32)
-    bar = tqdm(range(args.epochs), desc="BED", unit="epoch")
+    bar = progress_bar(range(args.epochs), desc="BED", unit="epoch")
     for epoch in bar:
         # S random steps of every demo for the action term, and every demo's resampled path
         offs = (torch.rand(N, S, generator=gen) * lengths[:, None]).long()
@@ -351,7 +352,10 @@ def build_parser():
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
     p.add_argument("--out", default="data/bed.npz", help="output .npz; the encoder checkpoint goes beside it (.pt)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the run written to --out (same seed, same result)")
+    p.add_argument("--pool-seeds", type=int, nargs="*", default=list(POOL_SEEDS), metavar="SEED",
+                   help="more BED runs, one per seed, each written beside --out as <out stem>_s<seed>.npz (+ .pt), "
+                        "for 04's --bed-pool (NOT the paper; docs/pooling.md); the flag with no seeds: one run")
     p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png ('' to skip)")
     g = p.add_argument_group("Eq. 3")
     g.add_argument("--c", type=float, default=20.0, help="weight of the action-consistency (BC) term")
@@ -359,12 +363,12 @@ def build_parser():
     g.add_argument("--q", type=float, default=1.0, help="weight of the path-consistency term")
     g.add_argument("--size-weight", type=float, default=1.0,
                    help="the paper's k: strength of the size prior (m*N - sum w)^2")
-    # Deviation: the paper sets m by hand. 0.5 says "no idea": it needs no labels (0.6 was the
-    # expert-rich set's true 40/70). On held-out collections GiB's detection with m = 0.5 was better
-    # than with 0.6 on each crowd collection and within 0.007 AUROC on the expert-rich ones (README,
-    # "Label-free rho and m").
-    g.add_argument("--m", type=float, default=0.5,
-                   help="expected FRACTION of good demos, in (0, 1]; 0.5 without knowledge of the data")
+    # Deviation: the paper sets m by hand. The default data set (the crowd: few error-free demos) uses
+    # 0.3, chosen on held-out crowd collections by GiB's mean F1 at the label-free rho, never from the
+    # labels of the data scored (docs/bed_m.md); the expert-rich set uses 0.5, "no idea" (its true
+    # share is 40/70).
+    g.add_argument("--m", type=float, default=0.3,
+                   help="expected FRACTION of good demos, in (0, 1]; 0.3 for the crowd, 0.5 without knowledge of the data")
     g.add_argument("--latent-dim", type=int, default=32, help="the paper's d: latent dimension of z")
     g = p.add_argument_group("training")
     g.add_argument("--epochs", type=int, default=600,
@@ -402,21 +406,10 @@ def validate(args):
         raise UserError(f"--out {args.out} must end in .npz (the checkpoint goes beside it as .pt)")
 
 
-def main(args):
-    validate(args)
-    require_file(args.data, "01_collect.py")
-    out = Path(args.out)
+def run_bed(data, args, out: Path, figs: Path | None) -> dict:
+    """One BED run of seed args.seed: train, embed every state, write out (.npz) and its checkpoint (.pt)."""
     ckpt = out.with_suffix(".pt")
-    figs = Path(args.figures) if args.figures else None
-    check_paths({"--data": args.data}, {"--out": out, "the checkpoint beside --out": ckpt,
-                                        "--figures bed_weights.png": figs and figs / "bed_weights.png",
-                                        "--figures bed_loss.png": figs and figs / "bed_loss.png"})
     seed_everything(args.seed)
-    torch.set_num_threads(args.threads)
-
-    data = load_dataset(args.data, args.obs, args.delta_keys)
-    N = len(data["names"])
-    print(f"{args.data}: {N} demos, {len(data['actions'])} steps; low-dim {data['lowdim']}, cameras {data['images']}")
     bed = train_bed(data, args)
     w = bed.w.detach().numpy().astype(np.float32)
     w_binary = np.round(w).astype(np.int8)
@@ -425,14 +418,15 @@ def main(args):
 
     # the pair bed.npz + bed.pt shares one run id; both are checked finite before either is written.
     # The id is a hash of what the run produced (w, z) and its settings (the arguments but the file
-    # paths), so it is deterministic for a --seed (same bytes on a rerun) and differs between any two
-    # runs whose results differ.
-    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("data", "out", "figures"))
+    # paths and the pool), so it is deterministic for a --seed (same bytes on a rerun) and differs between
+    # any two runs whose results differ.
+    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("data", "out", "figures", "pool_seeds"))
     run_id = hashlib.sha256(w.tobytes() + z.tobytes() + repr(settings).encode()).hexdigest()[:32]
     arrays = dict(demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
                   episode_ends=data["ends"].astype(np.int64), run_id=np.array(run_id))
     ck = encoder_checkpoint(bed.phi, bed.embedder.standardiser, extra=dict(
-        head=bed.head.state_dict(), args=vars(args), demo_names=list(data["names"]), w=w.tolist(), run_id=run_id))
+        head=bed.head.state_dict(), args={k: v for k, v in vars(args).items() if k != "pool_seeds"},
+        demo_names=list(data["names"]), w=w.tolist(), run_id=run_id))
     fix = f"BED diverged (lower --lr / --lr-w); {out} and {ckpt} are left as they were"
     require_finite(arrays, f"refusing to write {out}", fix)
     require_finite(ck, f"refusing to write {ckpt}", fix)
@@ -447,6 +441,37 @@ def main(args):
         plot_bed_loss(figs / "bed_loss.png", bed.hist_terms, args.c, args.h, args.q, args.size_weight, args.warmup)
         written += [str(figs / "bed_weights.png"), str(figs / "bed_loss.png")]
     print("wrote " + ", ".join(written))
+    return metrics
+
+
+def main(args):
+    validate(args)
+    require_file(args.data, "01_collect.py")
+    # Deviation (--pool-seeds, not the paper, which trains BED once): more runs of other seeds, which
+    # 04 pools (gib/scoring.py pooled_scores; docs/pooling.md). Each is the run `--seed s --out
+    # <out stem>_s<s>.npz` would give alone, without figures.
+    runs = [(args.seed, Path(args.out))] + [(s, bed_run_path(args.out, s)) for s in args.pool_seeds]
+    figs = Path(args.figures) if args.figures else None
+    outs = {}
+    for s, out in runs:
+        label = "--out" if s == args.seed else f"--pool-seeds {s}"
+        outs.update({label: out, f"the checkpoint beside {label}": out.with_suffix(".pt")})
+    check_paths({"--data": args.data}, {**outs, "--figures bed_weights.png": figs and figs / "bed_weights.png",
+                                        "--figures bed_loss.png": figs and figs / "bed_loss.png"})
+    torch.set_num_threads(args.threads)
+
+    data = load_dataset(args.data, args.obs, args.delta_keys)
+    N = len(data["names"])
+    print(f"{args.data}: {N} demos, {len(data['actions'])} steps; low-dim {data['lowdim']}, cameras {data['images']}")
+    first = args.seed
+    metrics = None
+    for s, out in runs:
+        args.seed = s
+        if len(runs) > 1:
+            print(f"BED run of seed {s} ({runs.index((s, out)) + 1} of {len(runs)})")
+        m = run_bed(data, args, out, figs if s == first else None)
+        metrics = metrics or m
+    args.seed = first
     return metrics
 
 

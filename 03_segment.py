@@ -111,7 +111,7 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
     bounds[1] = (pick_end, place_end)
     # Deviation: the paper's cues are "gripper opening" and height; which of them starts 'close'
     # is not given. Here the fingers closing again after the release does (the push), found
-    # against the env signals and labels on five collections (README, "Segmentation stubs").
+    # against the env signals and labels on five collections (docs/data_sets.md).
     if place_end >= T or (close_rule == "reclose" and not np.any(np.asarray(width)[place_end:] < open_width)):
         bounds[1] = (pick_end, T)
         return bounds

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 import torch
-from tqdm import tqdm
+from gib.progress import progress_bar
 
 from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
 from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, load_demos,
@@ -168,7 +168,7 @@ def main(args):
     opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6)
     # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 at the last step. (A
     # constant rate was tried, so that one long run would give the whole learning curve; in one such
-    # run the EMA weights stopped denoising, see README "Training budget".)
+    # run the EMA weights stopped denoising, see docs/training_budget.md.)
     warm = min(args.warmup, args.steps // 10)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda n: min(1.0, (n + 1) / (warm + 1)) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))
@@ -176,7 +176,8 @@ def main(args):
     def train_step():
         b = torch.randint(0, M, (min(args.batch_size, M),), device=device, generator=gen)
         obs, act, w = Ot[obs_rows_t[b]], At[act_rows_t[b]], elem_w_t[b]
-        # Eq. (2): L = (1/B) sum_b beta_b * l_b, l_b the denoising loss of sample b (per action of its chunk)
+        # Eq. (2): L = (1/B) sum_b l_b over drawn samples (all with beta = 1), l_b the denoising loss of
+        # sample b weighted per action of its chunk by elem_w (0 where an action lies in a beta = 0 subtask)
         loss = policy.per_sample_loss(obs, act, elem_weight=w, generator=gen).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -195,7 +196,7 @@ def main(args):
                 n_samples_kept=int(M), n_samples_total=int(len(sw)), n_demos=int(data["n_demos"]), device=str(device))
 
     curve, t0, running = [], time.time(), None
-    bar = tqdm(range(1, args.steps + 1), desc=f"train {mask['method']}", dynamic_ncols=True, mininterval=1.0)
+    bar = progress_bar(range(1, args.steps + 1), desc=f"train {mask['method']}", dynamic_ncols=True, mininterval=1.0)
     for n in bar:
         loss = train_step()
         if not math.isfinite(loss):

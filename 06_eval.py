@@ -27,6 +27,7 @@ Writes: results/eval_<method>_s<seed>.json, results/table.md, figures/success.pn
         figures/rho_sweep.png, figures/learning_curve.png, optionally a GIF
 
 Examples:
+    python 06_eval.py                   # evaluate runs/policy_gib_s0.pt: results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 100 --out results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 4 --out /tmp/e.json --video figures/rollout_gib.gif
     python 06_eval.py --summarize results/
@@ -43,14 +44,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from gib.diffusion import flat_obs
+from gib.progress import progress_bar
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
 from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, load_detect_report, require_file,
                     require_finite, run_cli, save_json)
 
 EVAL_SEED_BASE = 10_000
+DEFAULT_POLICY = "runs/policy_gib_s0.pt"   # 05_train_policy.py's default --out
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "gib"]
 METHOD_LABEL = {"all": "All data", "oracle": "Oracle masked", "oracle_subtask": "Oracle (subtask) masked",
                 "bed": "BED masked", "deminf": "DemInf masked", "lof": "LOF masked", "gib": "GiB masked"}
@@ -59,7 +61,7 @@ METHOD_LABEL = {"all": "All data", "oracle": "Oracle masked", "oracle_subtask": 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Evaluate a policy in the drawer task, or summarise evaluations.",
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--policy", help="checkpoint from 05_train_policy.py")
+    p.add_argument("--policy", help=f"checkpoint from 05_train_policy.py (with no mode given: {DEFAULT_POLICY})")
     p.add_argument("--episodes", type=int, default=100, help="number of evaluation episodes")
     p.add_argument("--out", help="evaluate: results JSON (default results/eval_<method>_s<seed>.json); "
                                  "--rho-sweep: the figure (default figures/rho_sweep.png)")
@@ -119,7 +121,7 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
     """
     outs = []
     blocks = [seeds[i:i + EVAL_BLOCK] for i in range(0, len(seeds), EVAL_BLOCK)]
-    bar = tqdm(total=len(seeds), desc=desc, unit="ep", dynamic_ncols=True, mininterval=1.0)
+    bar = progress_bar(total=len(seeds), desc=desc, unit="ep", dynamic_ncols=True, mininterval=1.0)
     for b, block in enumerate(blocks):
         outs.append(_rollout_block(policy, meta, block, max_steps, device, ddim_steps,
                                    video_frames if b == 0 else None, bar))
@@ -537,8 +539,10 @@ def rho_sweep(args):
 
 def main(args):
     modes = [bool(args.policy), bool(args.summarize), bool(args.rho_sweep), bool(args.learning_curve)]
-    if sum(modes) != 1:
-        raise UserError("give exactly one of --policy (evaluate), --summarize DIR, --rho-sweep DIR or --learning-curve DIR")
+    if sum(modes) > 1:
+        raise UserError("give one of --policy (evaluate), --summarize DIR, --rho-sweep DIR or --learning-curve DIR")
+    if sum(modes) == 0:  # no flags at all: evaluate 05's default policy
+        args.policy = DEFAULT_POLICY
     if args.learning_curve:
         return learning_curve(args)
     if args.summarize:

@@ -28,7 +28,7 @@ RHOS     ?= $(if $(filter crowd,$(CONFIG)),0 30 60 90 120,0 10 20 30 40 50 60)
 JOBS     ?= 2
 THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm headroom clean FORCE
+.PHONY: reproduce test venv rho-sweep learning-curve harm headroom figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -44,65 +44,64 @@ TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py
 EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
 
 # ---- the data set ----------------------------------------------------------
-# CONFIG names 01's data set (01_collect.py --help): crowd (the default, chosen by the headroom study:
-# five lay users, 60 demos, into data/ runs/ results/ figures/) or expert-rich (40 expert + 30 lay
-# demos, the paper's Mug-like case, into expert-rich/data/ expert-rich/runs/ expert-rich/results/
-# figures/expert-rich/, so the two never overwrite each other).
+# CONFIG names 01's data set (01_collect.py --help): crowd (the default: five lay users, 60 demos, into
+# data/ runs/ results/ figures/) or expert-rich (40 expert + 30 lay demos, the paper's Mug-like case, into
+# expert-rich/data/ expert-rich/runs/ expert-rich/results/ figures/expert-rich/), so the two never overwrite
+# each other. figures/ is not committed: `make figures` copies a finished run's figures to docs/figures/.
 CONFIG ?= crowd
 P := $(if $(filter crowd,$(CONFIG)),,$(CONFIG)/)
 FIG := $(if $(P),figures/$(CONFIG),figures)
-# SCORING: 04's GiB scoring. The crowd (good demos scarce, BED keeps demos with errors) uses
-# --scoring robust (phase Gaussians, MinCovDet, p90); the expert-rich set the paper's Eq. 4-6.
-# Each chosen on held-out collections of its config (README "Scoring").
-# The masks do not depend on SCORING as a file: after changing it, rebuild them with make -B.
-SCORING ?= $(if $(filter crowd,$(CONFIG)),robust,paper)
-# BED_M: BED's m (02 --m, its prior share of good demos). The crowd, where few demos are error-free,
-# uses 0.3, the expert-rich set 02's default 0.5; each chosen on held-out collections of its config
-# by GiB's mean F1 at the label-free rho (README "BED's m"), never from the labels of the data scored.
-BED_M ?= $(if $(filter crowd,$(CONFIG)),0.3,0.5)
-# BED_POOL: the other BED seeds whose runs GiB pools with seed 0's (04 --bed-pool; README "Pooling
-# BED runs"). The crowd pools seeds 0, 1 and 2: there BED's seed decides which partial closes GiB
-# finds. The expert-rich set uses seed 0 alone. Chosen on held-out crowd collections 101-106 by
-# GiB's mean F1 at the label-free rho, never from the labels of the data scored.
-BED_POOL ?= $(if $(filter crowd,$(CONFIG)),1 2,)
-# RHO_RULE: 04's --rho-rule under RHO=auto. The crowd uses otsu (the upper classes of Otsu's split of
-# each subtask's log scores): there many of the demos BED keeps share an error, which lifts the
-# tolerance rule's threshold; the expert-rich set keeps tolerance. Chosen on held-out crowd
-# collections 101-114 by |rho - #bad| / #bad (README "The crowd's rho rule"), never from the
-# labels of the data scored.
-RHO_RULE ?= $(if $(filter crowd,$(CONFIG)),otsu,tolerance)
-RHO_RULE_FLAG := $(if $(filter auto,$(RHO)),--rho-rule $(RHO_RULE))
-POOL_FILES := $(foreach s,$(filter-out 0,$(BED_POOL)),$(P)data/bed_s$(s).npz)
-POOL_FLAG := $(if $(POOL_FILES),--bed-pool $(POOL_FILES))
-.SECONDARY: $(POOL_FILES)
+
+# Method choices. Empty means the stage's own default, which is the crowd's (each chosen on held-out
+# collections, never from the labels of the data scored): BED's m 0.3 (docs/bed_m.md), three BED runs
+# pooled (docs/pooling.md), 04's --scoring robust (docs/scoring.md), rho by Otsu's rule (docs/rho_rule.md).
+# So for the crowd the Makefile passes no method flags, and `python 0N_*.py` with no flags builds the same
+# files. The expert-rich set keeps the paper's scoring, m 0.5, one BED run and the tolerance rule.
+#   BED_M     02 --m                 BED_POOL  the BED seeds pooled besides 0 (02 --pool-seeds, 04 --bed-pool);
+#   SCORING   04 --scoring                     'none': one BED run
+#   RHO_RULE  04 --rho-rule (under RHO=auto)
+ifeq ($(CONFIG),crowd)
+BED_M    ?=
+BED_POOL ?=
+SCORING  ?=
+RHO_RULE ?=
+else
+BED_M    ?= 0.5
+BED_POOL ?= none
+SCORING  ?= paper
+RHO_RULE ?= tolerance
+endif
+# 1 2: 02's default --pool-seeds (gib/scoring.py POOL_SEEDS), named here for make's file list
+POOL_SEEDS := $(if $(BED_POOL),$(filter-out none,$(BED_POOL)),1 2)
+POOL_FILES := $(foreach s,$(POOL_SEEDS),$(P)data/bed_s$(s).npz)
+BED_FLAGS  := $(if $(BED_M),--m $(BED_M)) $(if $(BED_POOL),--pool-seeds $(POOL_SEEDS))
+SCORE_FLAGS := $(if $(SCORING),--scoring $(SCORING)) $(if $(BED_POOL),--bed-pool $(or $(POOL_FILES),none))
+RHO_FLAG   := $(if $(filter-out auto,$(RHO)),--rho $(RHO),$(if $(RHO_RULE),--rho-rule $(RHO_RULE)))
 
 # ---- the pipeline ---------------------------------------------------------
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --config $(CONFIG) --out $@ --figures $(FIG)  # 01's defaults for CONFIG, seed 0, low-dim
+	$(PY) 01_collect.py $(if $(P),--config $(CONFIG)) --out $@ --figures $(FIG)  # seed 0, low-dim
 
-# bed_m.txt records BED_M and changes only when it does, so that a new BED_M retrains BED;
-# bed_pool.txt records BED_POOL, so that a new BED_POOL rebuilds the masks; rho_rule.txt records
-# RHO and RHO_RULE, so that a new rule rebuilds the --rho auto masks (not the rho sweep's fixed-rho ones)
+# bed_m.txt records BED_M and BED_POOL and changes only when they do, so that a new choice retrains BED;
+# rho_rule.txt records RHO, RHO_RULE, SCORING and BED_POOL, so that a new choice rebuilds the masks (the rho
+# sweep's too: their scores depend on SCORING)
 $(P)data/bed_m.txt: FORCE
-	@mkdir -p $(@D); echo "$(BED_M)" | cmp -s - $@ || echo "$(BED_M)" > $@
-$(P)data/bed_pool.txt: FORCE
-	@mkdir -p $(@D); echo "$(POOL_FILES)" | cmp -s - $@ || echo "$(POOL_FILES)" > $@
+	@mkdir -p $(@D); echo "$(BED_FLAGS)" | cmp -s - $@ || echo "$(BED_FLAGS)" > $@
 $(P)data/rho_rule.txt: FORCE
-	@mkdir -p $(@D); echo "$(RHO) $(RHO_RULE_FLAG)" | cmp -s - $@ || echo "$(RHO) $(RHO_RULE_FLAG)" > $@
+	@mkdir -p $(@D); echo "$(RHO_FLAG) $(SCORE_FLAGS)" | cmp -s - $@ || echo "$(RHO_FLAG) $(SCORE_FLAGS)" > $@
 FORCE:
 
-$(P)data/bed.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
-	$(PY) 02_bed.py --data $< --out $@ --seed 0 --m $(BED_M) --figures $(FIG)
-
-$(P)data/bed_s%.npz: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
-	$(PY) 02_bed.py --data $< --out $@ --seed $* --m $(BED_M) --figures ""
+# one 02 run trains BED at seed 0 (data/bed.npz, its figures) and at each pool seed (data/bed_s<seed>.npz)
+$(P)data/bed.npz $(POOL_FILES) &: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
+	$(PY) 02_bed.py --data $< --out $(P)data/bed.npz --figures $(FIG) $(BED_FLAGS)
 
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
-	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure $(FIG)/segments.png
+	$(PY) 03_segment.py --data $< --out $@ --figure $(FIG)/segments.png
 
-$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/rho_rule.txt $(P)data/segments.npz 04_score.py gib/baselines.py
-	$(PY) 04_score.py --method $* --rho $(RHO) $(RHO_RULE_FLAG) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
-	    $(POOL_FLAG) --segments $(P)data/segments.npz --figures $(FIG) --out $@
+SCORE_DEPS := 04_score.py gib/scoring.py gib/score_cli.py gib/baselines.py
+$(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/rho_rule.txt $(P)data/segments.npz $(SCORE_DEPS)
+	$(PY) 04_score.py --method $* $(RHO_FLAG) $(SCORE_FLAGS) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
+	    --segments $(P)data/segments.npz --figures $(FIG) --out $@
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
@@ -120,7 +119,7 @@ $(P)results/table.md: $(EVALS)
 	$(PY) 06_eval.py --summarize $(P)results/ --figure $(FIG)/success.png
 
 # every mask's detection metrics in one table (recall by error kind included)
-$(P)data/detection.md: $(foreach m,$(METHODS),$(P)data/mask_$(m).npz) 04_score.py
+$(P)data/detection.md: $(foreach m,$(METHODS),$(P)data/mask_$(m).npz) 04_score.py gib/detection.py
 	$(PY) 04_score.py --summarize $(P)data/
 
 reproduce: $(VENV)/.installed
@@ -129,8 +128,8 @@ reproduce: $(VENV)/.installed
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
-$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/bed_pool.txt $(P)data/segments.npz 04_score.py
-	$(PY) 04_score.py --method gib --rho $(1) --scoring $(SCORING) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz $(POOL_FLAG) --segments $(P)data/segments.npz \
+$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/rho_rule.txt $(P)data/segments.npz $(SCORE_DEPS)
+	$(PY) 04_score.py --method gib --rho $(1) $(SCORE_FLAGS) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
 	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
 endef
 define RHO_RULES
@@ -155,7 +154,7 @@ rho-sweep: $(VENV)/.installed
 # beside what GiB, LOF and DemInf remove of that kind. results/harm/table.md, figures/harm.png.
 # (HARM_KINDS and HARM_SEEDS are set at the top; a kind absent from the data is refused by 04)
 define HARM_MASK_RULE
-$(P)data/harm/mask_oracle_subtask+$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz 04_score.py
+$(P)data/harm/mask_oracle_subtask+$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(P)data/segments.npz $(SCORE_DEPS)
 	$(PY) 04_score.py --method oracle_subtask --put-back $(1) --rho 0 --data $(P)data/demos.hdf5 \
 	    --bed $(P)data/bed.npz --segments $(P)data/segments.npz --figures "" --out $$@
 endef
@@ -186,7 +185,7 @@ harm: $(VENV)/.installed
 # HR_SEEDS training seeds each; one table per composition (headroom/e<E>_l<L>_r<R>/results/table.md:
 # the ground-truth mask minus each, paired 95% intervals) and all of them in headroom/headroom.md.
 # GiB is not trained here: the composition is chosen without looking at it. The error-rate axis was
-# added after a seed-0 pilot (README, "Headroom study"): at rate 0.3 the Oracle of 5 expert + 60 lay
+# added after a seed-0 pilot (docs/headroom.md): at rate 0.3 the Oracle of 5 expert + 60 lay
 # demos keeps 32 demos and saturates the policy.
 HR_COLLECT ?= 101
 HR_EXPERT  ?= 0 5 10 20
@@ -198,8 +197,10 @@ HR_SEEDS   ?= 0 1 2
 # headroom/e0_l60_r0.5_g1.0 (HR_GIVEUP=1.0: today's --config crowd).
 HR_GIVEUP  ?= original
 HR_MASKS   := all oracle bed oracle_subtask
-# BED here keeps 02's default m = 0.5, as when the composition was chosen (not the crowd's BED_M = 0.3,
-# chosen later on held-out collections 101-103 of the chosen composition).
+# BED here keeps m = 0.5, one run and the paper's scoring, as when the composition was chosen (not the
+# crowd's m = 0.3 and pooling, chosen later on held-out collections 101-103 of the chosen composition).
+PAPER_BED   := --m 0.5 --pool-seeds
+PAPER_SCORE := $(if $(filter-out auto,$(RHO)),--rho $(RHO),--rho-rule tolerance) --scoring paper --bed-pool none
 HR := headroom
 hr_dir = $(HR)/e$(1)_l$(2)_r$(3)$(if $(filter-out original,$(HR_GIVEUP)),_g$(HR_GIVEUP))
 HR_DIRS := $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),$(call hr_dir,$(e),$(l),$(r)))))
@@ -209,11 +210,11 @@ $(4)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config crowd --n-expert $(1) --n-lay $(2) --error-rate $(3) \
 	    --give-up $(HR_GIVEUP) --seed $(HR_COLLECT) --out $$@ --figures ""
 $(4)/data/bed.npz: $(4)/data/demos.hdf5 02_bed.py gib/nets.py
-	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 --figures ""
+	$(PY) 02_bed.py --data $$< --out $$@ --seed 0 $(PAPER_BED) --figures ""
 $(4)/data/segments.npz: $(4)/data/demos.hdf5 03_segment.py
-	$(PY) 03_segment.py --data $$< --out $$@ --source heuristic --figure ""
-$(4)/data/mask_%.npz: $(4)/data/bed.npz $(4)/data/segments.npz 04_score.py
-	$(PY) 04_score.py --method $$* --rho $(RHO) --data $(4)/data/demos.hdf5 \
+	$(PY) 03_segment.py --data $$< --out $$@ --figure ""
+$(4)/data/mask_%.npz: $(4)/data/bed.npz $(4)/data/segments.npz $(SCORE_DEPS)
+	$(PY) 04_score.py --method $$* $(PAPER_SCORE) --data $(4)/data/demos.hdf5 \
 	    --bed $(4)/data/bed.npz --segments $(4)/data/segments.npz --figures "" --out $$@
 $(4)/results/table.md: $(foreach m,$(HR_MASKS),$(foreach s,$(HR_SEEDS),$(4)/results/eval_$(m)_s$(s).json))
 	$(PY) 06_eval.py --summarize $(4)/results --reference oracle_subtask --figure $(4)/success.png
@@ -249,11 +250,11 @@ LC := lc
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py --config expert-rich --seed $(LC_COLLECT) --out $@ --figures ""  # measured on it
 $(LC)/data/bed.npz: $(LC)/data/demos.hdf5 02_bed.py gib/nets.py
-	$(PY) 02_bed.py --data $< --out $@ --seed 0 --figures ""
+	$(PY) 02_bed.py --data $< --out $@ --seed 0 $(PAPER_BED) --figures ""
 $(LC)/data/segments.npz: $(LC)/data/demos.hdf5 03_segment.py
-	$(PY) 03_segment.py --data $< --out $@ --source heuristic --figure ""
-$(LC)/data/mask_%.npz: $(LC)/data/demos.hdf5 $(LC)/data/bed.npz $(LC)/data/segments.npz 04_score.py
-	$(PY) 04_score.py --method $* --rho $(RHO) --data $(LC)/data/demos.hdf5 --bed $(LC)/data/bed.npz \
+	$(PY) 03_segment.py --data $< --out $@ --figure ""
+$(LC)/data/mask_%.npz: $(LC)/data/demos.hdf5 $(LC)/data/bed.npz $(LC)/data/segments.npz $(SCORE_DEPS)
+	$(PY) 04_score.py --method $* $(PAPER_SCORE) --data $(LC)/data/demos.hdf5 --bed $(LC)/data/bed.npz \
 	    --segments $(LC)/data/segments.npz --figures "" --out $@
 
 # $(1) denoiser, $(2) mask, $(3) seed, $(4) budget
@@ -272,6 +273,13 @@ $(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),$(fo
 learning-curve: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(LC_EVALS)
 	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out figures/learning_curve.png | tee $(LC)/learning_curve.txt
+
+# ---- the committed figures ----------------------------------------------------------------------
+# The README's figures live in docs/figures/ and change only here: after make reproduce (and any study
+# target), copy the run's figures over them. No other target writes a committed file.
+figures:
+	test -d $(FIG) || { echo "no $(FIG)/: run make reproduce$(if $(P), CONFIG=$(CONFIG)) first"; exit 2; }
+	mkdir -p docs/$(FIG) && cp $(FIG)/*.png docs/$(FIG)/
 
 clean:
 	rm -rf data runs results expert-rich headroom  # not lc/: the learning curve's policies take hours

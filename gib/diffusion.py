@@ -10,7 +10,7 @@ laptop CPU, but keeps the parts that make it a Diffusion Policy:
     is Diffusion Policy's 1-D temporal convolutional U-Net (`ConditionalUnet1D`);
     a residual MLP over the flattened chunk (`MLPDenoiser`, `--denoiser mlp`) costs
     a quarter of its CPU time per step but, measured on this task, learns far less
-    per step and per CPU-minute (README, "Training budget");
+    per step and per CPU-minute (docs/training_budget.md);
   * DDPM training with K = 100 noising steps and epsilon prediction;
   * an exponential moving average (EMA) of the weights, used for inference;
   * a few-step DDIM sampler (deterministic, eta = 0) for inference;

@@ -13,6 +13,7 @@ beta, rho) even where the code names differ (see README "Notation").
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
 import numpy as np
 
@@ -474,27 +475,71 @@ def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt
     save_figure(fig, path)
 
 
-def pick_plot_demos(spec, names, scores, gt_good, operators):
-    """'auto': the demo with the clearest good-vs-bad contrast (like the paper's Fig. 2) and a typical expert."""
+def pick_plot_demos(spec, names, scores, gt_good, operators) -> dict:
+    """{figure label: demo index}. 'auto': 'contrast', the demo with the clearest good-vs-bad contrast
+    (like the paper's Fig. 2), and 'expert', a typical expert demo where there are experts; the file
+    names do not depend on which demo a run picks. Otherwise each named demo under its own name."""
     if spec != "auto":
         want = [s.strip() for s in spec.split(",") if s.strip()]
         unknown = [w for w in want if w not in names]
         if unknown:
             raise UserError(f"--plot-demos: {unknown} not in the dataset (names like {names[0]})")
-        return [names.index(w) for w in want]
-    picks = []
+        return {w: names.index(w) for w in want}
+    picks = {}
     contrast = [np.nanmax(np.where(gt_good[i] == 0, scores[i], np.nan)) - np.nanmin(np.where(gt_good[i] == 1, scores[i], np.nan))
                 if (gt_good[i] == 0).any() and (gt_good[i] == 1).any() and np.isfinite(scores[i]).sum() >= 2 else -np.inf
                 for i in range(len(names))]
     if np.isfinite(np.max(contrast)):
-        picks.append(int(np.argmax(contrast)))
+        picks["contrast"] = int(np.argmax(contrast))
     experts = [i for i, o in enumerate(operators) if o == "expert"]
     if experts:
         m = np.nanmean(scores[experts], axis=1)
-        picks.append(experts[int(np.argsort(m)[len(m) // 2])])
-    if not picks:
-        picks.append(int(np.nanargmax(np.nanmean(scores, axis=1))))
+        picks["expert"] = experts[int(np.argsort(m)[len(m) // 2])]
+    if not picks:  # no labels and no experts: the demo of highest mean score
+        picks["contrast"] = int(np.nanargmax(np.nanmean(scores, axis=1)))
     return picks
+
+
+def score_figure_paths(folder, plot_demos) -> dict:
+    """04's figure paths, known before any work (so they are checked before any write):
+    {'ranked', 'pca', and one 'mahalanobis <label>' per pick_plot_demos label}."""
+    folder = Path(folder)
+    labels = ["contrast", "expert"] if plot_demos == "auto" else [s.strip() for s in plot_demos.split(",") if s.strip()]
+    bad = [lab for lab in labels if not lab or "/" in lab or "\\" in lab or lab in (".", "..")]
+    if bad or not labels:
+        raise UserError(f"--plot-demos {plot_demos!r}: give demo names (e.g. demo_0,demo_5) or 'auto'")
+    return {"ranked": folder / "scores_ranked.png", "pca": folder / "latent_pca.png",
+            **{f"mahalanobis {lab}": folder / f"mahalanobis_{lab}.png" for lab in labels}}
+
+
+def save_score_figures(paths: dict, x, m: dict, args, metrics):
+    """04's gib figures: the ranking, the whitened latents (Fig. 4) and d over chosen demos (Fig. 2).
+    The demos are picked (and unknown names refused) before the first figure is written."""
+    from gib.scoring import step_phases
+
+    scores, beta = m["scores"], m["beta"]
+    picks = pick_plot_demos(args.plot_demos, x.names, scores, x.gt_good, x.operators)
+    score_label = {"mean": "mean Mahalanobis d", "p90": "90th percentile of Mahalanobis d",
+                   "sum": "sum of d / median good length"}[args.aggregate]
+    pool = f", {1 + len(x.pool)} BED runs pooled" if x.pool else ""
+    rule = f", rho by the {args.rho_rule} rule" if args.rho_was_auto else ", rho fixed"
+    plot_scores_ranked(paths["ranked"], scores, beta, x.present, x.gt_good, x.subtask_names,
+                       args.rho, metrics["auroc"] if metrics else None, f"GiB ({args.scoring}{pool}{rule})",
+                       score_label + (" (geometric mean of the runs)" if x.pool else ""))
+    plot_latent_pca(paths["pca"], x.z, x.B, x.starts, x.gt_good, m["gaussians"], x.subtask_names,
+                    args.cond_max, step_phase=step_phases(x.B, x.starts, args.phases))
+    ranked = np.sort(scores[x.present])[::-1]
+    cut = float((ranked[args.rho - 1] + ranked[args.rho]) / 2) if 0 < args.rho < len(ranked) else None
+    # with --bed-pool, d and the scores drawn over it are --bed's run alone (beta is the pool's), so no cut line
+    d_scores, cut = (m["own_scores"], None) if x.pool else (scores, cut)
+    written = [paths["ranked"], paths["pca"]]
+    for label, i in picks.items():
+        path = paths[f"mahalanobis {label}"]
+        plot_mahalanobis_demo(path, x.names[i], i, m["d"], x.B, x.starts, d_scores, beta, x.gt_good, x.gt_errors,
+                              x.subtask_names, x.operators[i], cut,
+                              score_label=score_label + (" of --bed's run; beta from the pool" if x.pool else ""))
+        written.append(path)
+    print("wrote figures " + ", ".join(str(p) for p in written))
 
 
 # ----------------------------------------------------------------------------

@@ -9,7 +9,8 @@ from gib.io import UserError
 
 torch.set_num_threads(1)
 
-FAST = ["--epochs", "250", "--warmup", "50", "--steps-per-demo", "8", "--path-len", "16", "--latent-dim", "16"]
+FAST = ["--epochs", "250", "--warmup", "50", "--steps-per-demo", "8", "--path-len", "16", "--latent-dim", "16",
+        "--pool-seeds"]   # one run; 02's default also trains --pool-seeds 1 2 (test_pool_seeds_...)
 
 
 @pytest.fixture
@@ -188,6 +189,25 @@ def test_delta_keys_reach_the_encoder(bed, tmp_path, synth_h5):
     assert ck["config"]["delta_keys"] == [] and not any(k.endswith("_delta") for k in ck["config"]["lowdim"])
     with pytest.raises(UserError, match=r"--delta-keys nope: not among the low-dim obs"):
         run(bed, tmp_path / "c", synth_h5, "--delta-keys", "nope")
+
+
+def test_pool_seeds_write_the_runs_each_seed_gives_alone(bed, tmp_path, synth_h5):
+    """02's default trains seed 0 and the pool seeds 1 and 2 in one process; each pool run is the file
+    `--seed s` alone would write (the same arrays and run id), named <out stem>_s<s>.npz beside --out."""
+    args = bed.build_parser().parse_args([])
+    assert args.pool_seeds == [1, 2] and args.m == 0.3    # the crowd's defaults
+    fast = [a for a in FAST if a != "--pool-seeds"] + ["--epochs", "60", "--warmup", "10"]
+    together = tmp_path / "a" / "bed.npz"
+    bed.main(bed.build_parser().parse_args(["--data", str(synth_h5), "--out", str(together), "--figures", "",
+                                            *fast, "--pool-seeds", "1"]))
+    alone = tmp_path / "b" / "bed.npz"
+    bed.main(bed.build_parser().parse_args(["--data", str(synth_h5), "--out", str(alone), "--figures", "",
+                                            *fast, "--seed", "1", "--pool-seeds"]))
+    with np.load(together.with_name("bed_s1.npz")) as f, np.load(alone) as g:
+        assert f.files == g.files and all(np.array_equal(f[k], g[k]) for k in f.files)
+    with np.load(together) as f, np.load(alone) as g:
+        assert str(f["run_id"]) != str(g["run_id"])          # seed 0's run is another run
+    assert together.with_name("bed_s1.pt").is_file() and not together.with_name("bed_s2.npz").exists()
 
 
 def test_deterministic_for_a_seed(bed, tmp_path, synth_h5):

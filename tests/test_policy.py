@@ -392,8 +392,9 @@ def test_summary_and_sweep_errors(stage, tmp_path):
     (tmp_path / "bad" / "eval_x_s0.json").write_text("{\"seed\": 0}")
     with pytest.raises(UserError, match="not an evaluation"):
         ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "bad"), "--figure", str(tmp_path / "f.png")]))
-    with pytest.raises(UserError, match="exactly one"):
-        ev.main(ev.build_parser().parse_args([]))
+    with pytest.raises(UserError, match="give one of"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "bad"), "--rho-sweep", str(tmp_path)]))
+    assert ev.build_parser().parse_args([]).policy is None and ev.DEFAULT_POLICY == "runs/policy_gib_s0.pt"
     with pytest.raises(UserError, match="not found: run 05"):
         ev.main(ev.build_parser().parse_args(["--policy", str(tmp_path / "nope.pt")]))
 

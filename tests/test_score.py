@@ -4,6 +4,7 @@ import pytest
 from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
 from scipy.stats import mannwhitneyu
 
+from gib import detection, scoring
 from gib.io import UserError, load_demos, save_npz
 
 MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "method", "rho", "scores", "scoring", "step_weight"]
@@ -12,6 +13,31 @@ MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "method", "rho", "scores
 @pytest.fixture
 def score(stage):
     return stage("04_score")
+
+
+def oos(score, z, B, wb, starts, cond_max=1e6, aggregate="mean", phases=1, fit="sample", seed=0):
+    """gib.scoring.out_of_sample_scores with 04's Eq. 4-6 handed in, as 04 does."""
+    scored = score.gib_scores(z, B, wb, starts, cond_max, aggregate, phases, fit, seed)
+    return scoring.out_of_sample_scores(z, B, wb, starts, scored, lambda X: score.gaussian_of_good_steps(X, cond_max)[::2],
+                                        score.mahalanobis, aggregate, phases)
+
+
+def lfr(score, z, B, wb, starts, present, cond_max=1e6, **kw):
+    """--rho auto --rho-rule tolerance on arrays: gib.scoring.label_free_rho of oos."""
+    return scoring.label_free_rho(*oos(score, z, B, wb, starts, cond_max, **kw), present)
+
+
+def pool_scores(score, runs, B, starts, present, cond_max=1e6, with_rho=True, aggregate="mean", phases=1, fit="sample",
+           seed=0):
+    """gib.scoring.pooled_scores with 04's Eq. 4-6 handed in, as 04 does."""
+    def score_run(z, wb):
+        return score.gib_scores(z, B, wb, starts, cond_max, aggregate, phases, fit, seed)
+
+    def out_of_sample(z, wb, scored):
+        return scoring.out_of_sample_scores(z, B, wb, starts, scored,
+                                            lambda X: score.gaussian_of_good_steps(X, cond_max)[::2],
+                                            score.mahalanobis, aggregate, phases)
+    return scoring.pooled_scores(runs, present, score_run, out_of_sample, with_rho=with_rho)
 
 
 def synth_bed(h5, out, d=12, seed=0, w_binary=None):
@@ -45,9 +71,14 @@ def pipeline(tmp_path, stage):
 
 
 def run(score, p, method="gib", rho=3, *extra):
+    """04 on the pipeline with the PAPER's choices unless extra says otherwise: --scoring paper, one BED
+    run (--bed-pool none) and, under --rho auto, the tolerance rule (04's defaults are the crowd's)."""
     out = p["tmp"] / f"mask_{method}.npz"
+    paper = ["--scoring", "paper"] + ([] if "--bed-pool" in extra else ["--bed-pool", "none"])
+    if rho == "auto" and "--rho-rule" not in extra:
+        paper += ["--rho-rule", "tolerance"]
     args = ["--method", method, "--rho", str(rho), "--data", str(p["h5"]), "--bed", str(p["bed"]),
-            "--segments", str(p["seg"]), "--out", str(out), "--figures", "", "--deminf-steps", "40", *extra]
+            "--segments", str(p["seg"]), "--out", str(out), "--figures", "", "--deminf-steps", "40", *paper, *extra]
     res = score.main(score.build_parser().parse_args(args))
     return res, dict(np.load(out))
 
@@ -209,7 +240,7 @@ def test_detection_metrics_hand_example(score):
     present = np.ones((3, 3), bool)
     errors = [["", "drop", ""], ["missed_grasp", "", ""], ["", "", "drop"]]
     beta = score.top_rho_beta(s, present, 3)                     # removes 0.99 (unlabelled), 0.9, 0.6
-    m = score.detection_metrics(s, beta, present, gt, errors, 3)
+    m = detection.detection_metrics(s, beta, present, gt, errors, 3)
     lab = gt >= 0
     y, x = (gt[lab] == 0), s[lab]
     u = mannwhitneyu(x[y], x[~y]).statistic                      # AUROC = U / (n_pos * n_neg)
@@ -242,13 +273,13 @@ def test_detection_intervals_resample_whole_demos(score):
     s = np.array([[3.0, 2.0, 1.0, 5.0], [0.3, 0.2, 0.1, 0.0]])
     errors = [["drop"] * 3 + [""], ["drop"] * 4]
     beta = score.top_rho_beta(s, present, 4)                       # removes demo 0's four, the unlabelled one too
-    m = score.detection_metrics(s, beta, present, gt, errors, 4)
+    m = detection.detection_metrics(s, beta, present, gt, errors, 4)
     assert m["recall_at_rho"] == pytest.approx(3 / 7)
     # demo 0 alone: 3/3; demo 1 alone: 0/4; both: 3/7 (or 6/10, 3/7 ...): the interval spans 0 to 1
     assert m["recall_at_rho_ci"] == (0.0, 1.0)
     assert m["auroc"] is None and m["auroc_ci"] is None         # no good subtask: no AUROC
     gt2 = np.array([[0, 0, 1, -1], [1, 1, 1, 1]])                  # scores separate bad from good perfectly
-    m = score.detection_metrics(s, beta, present, gt2, errors, 4)
+    m = detection.detection_metrics(s, beta, present, gt2, errors, 4)
     assert m["auroc"] == 1.0 and m["auroc_ci"] == (1.0, 1.0)
     # every removal is in demo 0 (2 bad of 3): a resample holding demo 0 has precision 2/3, one
     # without it removes nothing and is left out, so the interval is the point
@@ -270,7 +301,7 @@ def test_ksg_matches_gaussian_mutual_information():
 def test_missing_or_mismatched_inputs(score, pipeline):
     out = pipeline["tmp"] / "mask_x.npz"
     base = ["--rho", "2", "--data", str(pipeline["h5"]), "--segments", str(pipeline["seg"]), "--out", str(out),
-            "--figures", ""]
+            "--figures", "", "--bed-pool", "none"]
     with pytest.raises(UserError, match="run 02_bed.py first"):
         score.main(score.build_parser().parse_args(base + ["--bed", str(pipeline["tmp"] / "none.npz")]))
     bed = dict(np.load(pipeline["bed"]))
@@ -366,9 +397,9 @@ def test_rho_auto_and_put_back_through_main(score, pipeline):
     starts = np.r_[0, ends[:-1]]
     B = seg["bounds"]
     present = B[:, :, 1] > B[:, :, 0]
-    expect, _ = score.label_free_rho(bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6)
+    expect, _ = lfr(score, bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6)
     res_r, m_r = run(score, pipeline, "gib", "auto", "--scoring", "robust")
-    expect_r, _ = score.label_free_rho(bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6,
+    expect_r, _ = lfr(score, bed["z"].astype(np.float64), B, bed["w_binary"], starts, present, 1e6,
                                        aggregate="p90", phases=4, fit="mcd", seed=0)
     assert int(m_r["rho"]) == expect_r and res_r["metrics"]["scoring"] == "robust: phases 4, fit mcd, aggregate p90"
     assert 0 < x_rho == expect and int((m["beta"] == 0).sum()) == expect
@@ -389,9 +420,16 @@ def test_rho_auto_and_put_back_through_main(score, pipeline):
         run(score, pipeline, "gib", 3, "--put-back", kind)
 
 
-def test_rho_required_unless_summarize(score, tmp_path):
-    with pytest.raises(UserError, match="--rho is required"):
-        score.main(score.build_parser().parse_args(["--out", str(tmp_path / "m.npz")]))
+def test_no_flags_is_the_crowd_default_and_summarize_needs_reports(score, pipeline, tmp_path):
+    """04 with no flags builds the default GiB mask (what make reproduce builds for the crowd): robust
+    scoring, the BED runs 02 writes by default pooled, rho by Otsu's rule; missing pool runs are named."""
+    args = score.build_parser().parse_args([])
+    assert (args.method, args.rho, args.scoring, args.bed_pool) == ("gib", "auto", "robust", ["auto"])
+    assert args.rho_rule is None and scoring.RHO_RULES[0] == "otsu" and scoring.POOL_SEEDS == (1, 2)
+    args = score.build_parser().parse_args(["--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]),
+                                            "--segments", str(pipeline["seg"]), "--out", str(tmp_path / "m.npz")])
+    with pytest.raises(UserError, match="bed_s1.npz not found: run 02_bed.py"):
+        score.main(args)
     with pytest.raises(UserError, match="no detect_<method>.json in"):
         score.main(score.build_parser().parse_args(["--summarize", str(tmp_path)]))
 
@@ -410,7 +448,7 @@ def test_label_free_rho_matches_an_independent_computation(score):
     starts = np.arange(N) * T
     B = np.tile(np.array([[0, 3], [3, 6]]), (N, 1, 1))
     present = np.ones((N, 2), bool)
-    rho, tol = score.label_free_rho(z, B, w_binary, starts, present, cond_max=1e6)
+    rho, tol = lfr(score, z, B, w_binary, starts, present, cond_max=1e6)
 
     def mean_d(rows, fit_rows):
         X = z[fit_rows]
@@ -440,20 +478,22 @@ def test_label_free_rho_matches_an_independent_computation(score):
 def test_scoring_presets_and_overrides(score):
     p = score.build_parser()
     a = p.parse_args(["--rho", "1"])
-    assert score.resolve_scoring(a) == "paper: phases 1, fit sample, aggregate mean"     # the default
+    assert scoring.resolve_scoring(a) == "robust: phases 4, fit mcd, aggregate p90"     # the default (the crowd's)
+    a = p.parse_args(["--rho", "1", "--scoring", "paper"])
+    assert scoring.resolve_scoring(a) == "paper: phases 1, fit sample, aggregate mean"
     assert (a.phases, a.fit, a.aggregate) == (1, "sample", "mean")
     a = p.parse_args(["--rho", "1", "--scoring", "robust"])
-    assert score.resolve_scoring(a) == "robust: phases 4, fit mcd, aggregate p90"
+    assert scoring.resolve_scoring(a) == "robust: phases 4, fit mcd, aggregate p90"
     assert (a.phases, a.fit, a.aggregate) == (4, "mcd", "p90")
     a = p.parse_args(["--rho", "1", "--scoring", "paper", "--phases", "3"])
-    assert score.resolve_scoring(a) == "custom: phases 3, fit sample, aggregate mean"
+    assert scoring.resolve_scoring(a) == "custom: phases 3, fit sample, aggregate mean"
 
 
 def test_phase_index_splits_a_subtask_in_equal_shares(score):
-    assert score.phase_index(8, 4).tolist() == [0, 0, 1, 1, 2, 2, 3, 3]
-    assert score.phase_index(5, 2).tolist() == [0, 0, 0, 1, 1]
-    assert score.phase_index(3, 4).tolist() == [0, 1, 2]          # shorter than the phases: no phase 3
-    assert score.phase_index(6, 1).tolist() == [0] * 6
+    assert scoring.phase_index(8, 4).tolist() == [0, 0, 1, 1, 2, 2, 3, 3]
+    assert scoring.phase_index(5, 2).tolist() == [0, 0, 0, 1, 1]
+    assert scoring.phase_index(3, 4).tolist() == [0, 1, 2]          # shorter than the phases: no phase 3
+    assert scoring.phase_index(6, 1).tolist() == [0] * 6
 
 
 def subtask_steps(pipeline, m, j):
@@ -526,7 +566,7 @@ def test_label_free_rho_with_mcd_uses_the_w1_demos_own_scores(score):
     B = np.tile(np.array([[0, 10], [10, 20]]), (N, 1, 1))
     present = np.ones((N, 2), bool)
     _, s, _ = score.gib_scores(z, B, w_binary, starts, 1e6, fit="mcd")
-    rho, tol = score.label_free_rho(z, B, w_binary, starts, present, 1e6, fit="mcd")
+    rho, tol = lfr(score, z, B, w_binary, starts, present, 1e6, fit="mcd")
     for j in range(2):
         v = s[:10, j]
         assert tol[j] == pytest.approx(np.median(v) + 3 * 1.4826 * np.median(np.abs(v - np.median(v))))
@@ -556,9 +596,11 @@ def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipel
     out = pipeline["tmp"] / "mask_gib.npz"
     score.main(score.build_parser().parse_args(
         ["--method", "gib", "--rho", "3", "--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]),
-         "--segments", str(pipeline["seg"]), "--out", str(out), "--figures", str(figs), "--scoring", "robust"]))
+         "--segments", str(pipeline["seg"]), "--out", str(out), "--figures", str(figs), "--scoring", "robust",
+         "--bed-pool", "none"]))
     assert (figs / "scores_ranked.png").stat().st_size > 0 and (figs / "latent_pca.png").stat().st_size > 0
-    assert list(figs.glob("mahalanobis_*.png"))
+    # the file names do not depend on which demos a run picks
+    assert sorted(f.name for f in figs.glob("mahalanobis_*.png")) == ["mahalanobis_contrast.png", "mahalanobis_expert.png"]
     m = np.load(out)
     z = np.load(pipeline["bed"])["z"].astype(np.float64)
     w_binary = np.load(pipeline["bed"])["w_binary"]
@@ -568,17 +610,17 @@ def test_latent_pca_whitens_each_step_by_its_phase_so_its_norm_is_d(score, pipel
     step_phase = np.zeros(len(z), int)
     for i in range(len(B)):
         for j in range(3):
-            step_phase[starts[i] + B[i, j, 0]:starts[i] + B[i, j, 1]] = score.phase_index(B[i, j, 1] - B[i, j, 0], 4)
+            step_phase[starts[i] + B[i, j, 0]:starts[i] + B[i, j, 1]] = scoring.phase_index(B[i, j, 1] - B[i, j, 0], 4)
     np.testing.assert_array_equal(seen["step_phase"], step_phase)   # what 04 hands the figure
     rows = np.concatenate([starts[i] + np.arange(B[i, 1, 0], B[i, 1, 1]) for i in range(len(B))])
     U = whiten_by_phase(z, rows, gaussians[1], step_phase, 1e6)
     np.testing.assert_allclose(np.linalg.norm(U, axis=1), m["d"][rows], rtol=1e-4)
 
 
-def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
-    """make's 04 calls pass --scoring: robust for the crowd (the default CONFIG, into data/), the paper's
-    for CONFIG=expert-rich (into expert-rich/data/); the crowd's pool BED seeds 1 and 2 with seed 0's
-    run (--bed-pool), the expert-rich set's do not (a dry run, nothing is built)."""
+def test_makefile_passes_no_method_flags_for_the_crowd_and_the_papers_for_expert_rich():
+    """make's 02 and 04 calls: for the crowd (the default CONFIG) no method flags, so they build what the
+    stages' own defaults build (robust scoring, BED seeds 1 and 2 pooled with 0, m 0.3, Otsu's rule); for
+    CONFIG=expert-rich the paper's scoring, one BED run, m 0.5 and the tolerance rule (a dry run)."""
     import os
     import shutil
     import subprocess
@@ -587,24 +629,24 @@ def test_makefile_scores_the_crowd_with_robust_and_expert_rich_with_the_paper():
 
     if shutil.which("make") is None:
         pytest.skip("make is not installed")
-    crowd_pool = ["data/bed_s1.npz", "data/bed_s2.npz"]
-    for config, target, want, pool in ((None, "data/mask_gib.npz", "robust", crowd_pool),
-                                       ("crowd", "data/mask_gib.npz", "robust", crowd_pool),
-                                       ("expert-rich", "expert-rich/data/mask_gib.npz", "paper", None)):
-        out = subprocess.run(["make", "-n", "-B", "-C", str(ROOT), target] + ([f"CONFIG={config}"] if config else []),
-                             capture_output=True, text=True, env={k: v for k, v in os.environ.items()
-                                  if k not in ("CONFIG", "MAKEFLAGS", "MFLAGS", "MAKELEVEL")})
+    env = {k: v for k, v in os.environ.items() if k not in ("CONFIG", "MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    for config, prefix in ((None, ""), ("crowd", ""), ("expert-rich", "expert-rich/")):
+        out = subprocess.run(["make", "-n", "-B", "-C", str(ROOT), f"{prefix}data/mask_gib.npz"]
+                             + ([f"CONFIG={config}"] if config else []), capture_output=True, text=True, env=env)
         assert out.returncode == 0, out.stderr
-        line = [x for x in out.stdout.replace("\\\n", " ").splitlines() if "04_score.py --method gib" in x]
-        assert len(line) == 1, out.stdout
-        args = line[0].split()
-        assert args[args.index("--scoring") + 1] == want, line[0]
-        if pool is None:
-            assert "--bed-pool" not in args, line[0]
+        lines = out.stdout.replace("\\\n", " ").splitlines()
+        score_line = [x for x in lines if "04_score.py --method gib" in x]
+        bed_line = [x for x in lines if "02_bed.py" in x]
+        assert len(score_line) == 1 and len(bed_line) == 1, out.stdout
+        s_args, b_args = score_line[0].split(), bed_line[0].split()
+        if prefix:
+            assert s_args[s_args.index("--scoring") + 1] == "paper" and s_args[s_args.index("--bed-pool") + 1] == "none"
+            assert s_args[s_args.index("--rho-rule") + 1] == "tolerance"
+            assert b_args[b_args.index("--m") + 1] == "0.5" and b_args[-1] == "--pool-seeds"
         else:
-            assert args[args.index("--bed-pool") + 1:args.index("--bed-pool") + 3] == pool, line[0]
-            seeds = [x for x in out.stdout.splitlines() if "02_bed.py" in x and "bed_s" in x]
-            assert [x.split("--seed")[1].split()[0] for x in seeds] == ["1", "2"], out.stdout
+            for flag in ("--scoring", "--bed-pool", "--rho-rule", "--rho", "--phases", "--fit", "--aggregate"):
+                assert flag not in s_args, score_line[0]
+            assert "--m" not in b_args and "--pool-seeds" not in b_args, bed_line[0]
 
 
 def test_label_free_rho_per_phase_leave_one_out_matches_an_independent_computation(score):
@@ -619,7 +661,7 @@ def test_label_free_rho_per_phase_leave_one_out_matches_an_independent_computati
     starts = np.arange(N) * T
     B = np.tile(np.array([[0, T]]), (N, 1, 1))
     present = np.ones((N, 1), bool)
-    rho, tol = score.label_free_rho(z, B, w_binary, starts, present, 1e6, phases=2)
+    rho, tol = lfr(score, z, B, w_binary, starts, present, 1e6, phases=2)
     half = lambda i, b: starts[i] + np.arange(b * T // 2, (b + 1) * T // 2)   # noqa: E731
     kept = list(range(9))
 
@@ -645,9 +687,9 @@ def test_mcd_falls_back_to_the_sample_fit_where_it_cannot_run(score):
     rng = np.random.default_rng(0)
     X = rng.normal(size=(200, 3))
     X[:120] = X[0]                                            # a robot standing still: 120 identical steps
-    mu, Sigma, _, _, note = score.robust_gaussian_of_good_steps(X, 1e6)
+    mu, Sigma, _, _, note = score.fit_gaussian(X, 1e6, "mcd")
     assert "sample fit" in note and np.allclose(mu, X.mean(0)) and np.allclose(Sigma, np.cov(X.T))
-    _, _, _, _, note = score.robust_gaussian_of_good_steps(X[:6], 1e6)
+    _, _, _, _, note = score.fit_gaussian(X[:6], 1e6, "mcd")
     assert note == "mcd: too few steps, sample fit"
     N, T = 6, 4                                               # 4 kept demos x 2 steps in 4 dims: 8 <= 2 d
     z = rng.normal(size=(N * T, 4))
@@ -656,9 +698,9 @@ def test_mcd_falls_back_to_the_sample_fit_where_it_cannot_run(score):
     w_binary, present = np.array([1] * 4 + [0] * 2), np.ones((N, 2), bool)
     _, _, g = score.gib_scores(z, B, w_binary, starts, 1e6, fit="mcd")
     assert all("sample fit" in p["note"] and p["fitted_by"] == "sample" for per in g for p in per)
-    assert not any(score.uses_own_scores(per) for per in g)
-    assert (score.label_free_rho(z, B, w_binary, starts, present, 1e6, fit="mcd")[1]
-            == pytest.approx(score.label_free_rho(z, B, w_binary, starts, present, 1e6)[1]))
+    assert not any(scoring.uses_own_scores(per) for per in g)
+    assert (lfr(score, z, B, w_binary, starts, present, 1e6, fit="mcd")[1]
+            == pytest.approx(lfr(score, z, B, w_binary, starts, present, 1e6)[1]))
 
 
 def test_hampel_tolerance_is_median_plus_three_normal_scaled_mads(score):
@@ -666,8 +708,8 @@ def test_hampel_tolerance_is_median_plus_three_normal_scaled_mads(score):
     from scipy.stats import median_abs_deviation
     s = np.array([1.0, 2.0, 2.5, 3.0, 10.0, 40.0])
     expect = np.median(s) + 3 * median_abs_deviation(s, scale="normal")
-    assert score.hampel_tolerance(s) == pytest.approx(expect, rel=1e-4)
-    assert score.hampel_tolerance(s, 0.0) == pytest.approx(2.75)
+    assert scoring.hampel_tolerance(s) == pytest.approx(expect, rel=1e-4)
+    assert scoring.hampel_tolerance(s, 0.0) == pytest.approx(2.75)
 
 
 # ---------------------------------------------------------------- --bed-pool (not the paper)
@@ -687,15 +729,15 @@ def test_pooled_scores_are_the_mean_log_ratio_to_each_runs_tolerance(score):
         z[13 * T + 3:14 * T] += 8.0              # demo 13 (w = 0) off in its second subtask
         w_binary = np.array([1] * 12 + [0] * 2) if r == 0 else np.array([1] * 11 + [0] * 3)
         runs.append((f"run{r}", z, w_binary, None))
-    pooled, rho, tau = score.pooled_scores(runs, B, starts, present, 1e6)
+    pooled, rho, tau = pool_scores(score, runs, B, starts, present, 1e6)
     logs, logo = [], []
     for (label, z, wb, _), t in zip(runs, tau):
-        rho_r, tol_r = score.label_free_rho(z, B, wb, starts, present, 1e6)
+        rho_r, tol_r = lfr(score, z, B, wb, starts, present, 1e6)
         np.testing.assert_allclose(t, tol_r, rtol=1e-12)
         S = score.gib_scores(z, B, wb, starts, 1e6)[1]
-        O, _ = score.out_of_sample_scores(z, B, wb, starts, 1e6)
+        O, _ = oos(score, z, B, wb, starts, 1e6)
         logs.append(np.log(S)); logo.append(np.log(O / tol_r))  # noqa: E702
-        one, rho_one, _ = score.pooled_scores([(label, z, wb, None)], B, starts, present, 1e6)
+        one, rho_one, _ = pool_scores(score, [(label, z, wb, None)], B, starts, present, 1e6)
         assert rho_one == rho_r                                    # one run: --rho auto's count
         np.testing.assert_allclose(one, S, rtol=1e-12)
     np.testing.assert_allclose(pooled, np.sqrt(np.exp(logs[0]) * np.exp(logs[1])), rtol=1e-12)
@@ -717,11 +759,11 @@ def test_pooled_rho_lets_a_run_without_a_tolerance_abstain(score):
     z[11 * T:12 * T] += 8.0                           # demo 11 (w = 0) far off in subtask 0
     wb = np.array([1] * 8 + [0] * 4)
     z2 = z + rng.normal(0, 0.01, z.shape)
-    rho_1, tol_1 = score.label_free_rho(z, B, wb, starts, present, 1e6)
+    rho_1, tol_1 = lfr(score, z, B, wb, starts, present, 1e6)
     assert np.isinf(tol_1[1]) and np.isfinite(tol_1[0])
-    _, rho, tau = score.pooled_scores([("a", z, wb, None), ("b", z2, wb, None)], B, starts, present, 1e6)
+    _, rho, tau = pool_scores(score, [("a", z, wb, None), ("b", z2, wb, None)], B, starts, present, 1e6)
     assert np.isinf(tau[:, 1]).all() and rho == rho_1 and rho >= 1
-    S, none_rho, none_tau = score.pooled_scores([("a", z, wb, None)], B, starts, present, 1e6, with_rho=False)
+    S, none_rho, none_tau = pool_scores(score, [("a", z, wb, None)], B, starts, present, 1e6, with_rho=False)
     assert none_rho is None and none_tau is None
     np.testing.assert_allclose(S[present], score.gib_scores(z, B, wb, starts, 1e6)[1][present], rtol=1e-12)
 
@@ -745,10 +787,10 @@ def test_bed_pool_through_main(score, pipeline):
     present = B[:, :, 1] > B[:, :, 0]
     runs = [("a", bed["z"].astype(np.float64), bed["w_binary"].astype(int), None),
             ("b", z1.astype(np.float64), wb1.astype(int), None)]
-    expect, rho, _ = score.pooled_scores(runs, B, starts, present, 1e6)
+    expect, rho, _ = pool_scores(score, runs, B, starts, present, 1e6)
     assert int(m["rho"]) == rho and int((m["beta"] == 0).sum()) == rho
     np.testing.assert_allclose(m["scores"][present], expect[present], rtol=1e-5)
-    wrong, _, _ = score.pooled_scores([runs[0], ("b", runs[1][1], runs[0][2], None)], B, starts, present, 1e6)
+    wrong, _, _ = pool_scores(score, [runs[0], ("b", runs[1][1], runs[0][2], None)], B, starts, present, 1e6)
     assert not np.allclose(wrong[present], expect[present])   # the pool's own w matters
     assert "pooled over 2 BED runs" in str(m["scoring"]) and "pooled over 2" in res["metrics"]["scoring"]
     detect = json.loads((pipeline["tmp"] / "detect_gib.json").read_text())
@@ -757,14 +799,14 @@ def test_bed_pool_through_main(score, pipeline):
     assert not np.allclose(single["scores"][present], m["scores"][present])
     _, lm = run(score, pipeline, "lof", "auto", *pool)
     assert int(lm["rho"]) == rho
-    seen, real = [], score.otsu_rho
-    score.otsu_rho = lambda S, p: seen.append(S) or real(S, p)
+    seen, real = [], scoring.otsu_counts
+    scoring.otsu_counts = lambda S, p: seen.append(S) or real(S, p)
     try:
         res_o, om = run(score, pipeline, "gib", "auto", "--rho-rule", "otsu", *pool)   # otsu on the POOLED scores
     finally:
-        score.otsu_rho = real
+        scoring.otsu_counts = real
     np.testing.assert_allclose(seen[0][present], expect[present], rtol=1e-6)
-    assert int(om["rho"]) == score.otsu_rho(np.where(present, expect, 1.0), present)
+    assert int(om["rho"]) == scoring.otsu_rho(np.where(present, expect, 1.0), present)
     np.testing.assert_allclose(om["scores"][present], expect[present], rtol=1e-5)
     assert res_o["metrics"]["scoring"].endswith("pooled over 2 BED runs, rho rule otsu")
     _, fixed = run(score, pipeline, "gib", 2, *pool)
@@ -798,14 +840,14 @@ def test_bed_pool_through_main(score, pipeline):
 def test_otsu_upper_count_matches_a_within_class_variance_search(score):
     """Otsu's split maximises the between-class variance, i.e. minimises the summed within-class
     variance: checked against that independent brute-force search, and by hand on a clear case."""
-    assert score.otsu_upper_count(np.array([0.0, 0.2, 1.0, 10.0, 11.0])) == 2
-    assert score.otsu_upper_count(np.array([5.0, 5.0, 5.0])) == 0 and score.otsu_upper_count(np.array([3.0])) == 0
+    assert scoring.otsu_upper_count(np.array([0.0, 0.2, 1.0, 10.0, 11.0])) == 2
+    assert scoring.otsu_upper_count(np.array([5.0, 5.0, 5.0])) == 0 and scoring.otsu_upper_count(np.array([3.0])) == 0
     rng = np.random.default_rng(0)
     for _ in range(20):
         v = np.r_[rng.normal(0, 1, rng.integers(3, 30)), rng.normal(rng.uniform(1, 6), 1, rng.integers(1, 20))]
         s = np.sort(v)
         within = [len(s[:i]) * s[:i].var() + len(s[i:]) * s[i:].var() for i in range(1, len(s))]
-        assert score.otsu_upper_count(rng.permutation(v)) == len(s) - (int(np.argmin(within)) + 1)
+        assert scoring.otsu_upper_count(rng.permutation(v)) == len(s) - (int(np.argmin(within)) + 1)
 
 
 def test_otsu_rho_sums_each_subtasks_split_of_the_log_scores(score):
@@ -818,13 +860,13 @@ def test_otsu_rho_sums_each_subtasks_split_of_the_log_scores(score):
         S[:n, j] = bad[:n, j]
     present = np.ones_like(S, bool)
     S[19, 1], present[19, 1] = 1e9, False          # an absent subtask's score is never counted
-    expect = sum(score.otsu_upper_count(np.log(S[present[:, j], j])) for j in range(3))
-    assert score.otsu_rho(S, present) == expect
-    assert score.otsu_upper_count(np.log(S[:, 0])) == 3 and score.otsu_upper_count(np.log(S[:19, 1])) == 7
-    assert score.otsu_rho(np.where(present, S, 1.0), present) == expect   # the absent value does not matter
+    expect = sum(scoring.otsu_upper_count(np.log(S[present[:, j], j])) for j in range(3))
+    assert scoring.otsu_rho(S, present) == expect
+    assert scoring.otsu_upper_count(np.log(S[:, 0])) == 3 and scoring.otsu_upper_count(np.log(S[:19, 1])) == 7
+    assert scoring.otsu_rho(np.where(present, S, 1.0), present) == expect   # the absent value does not matter
     skew = np.exp(np.array([[0.0], [0.0], [0.0], [5.0], [5.0], [6.0]]))   # the split is of the LOG scores:
-    assert score.otsu_upper_count(skew[:, 0]) == 1                        # raw, the top value alone
-    assert score.otsu_rho(skew, np.ones_like(skew, bool)) == 3            # log, the top three
+    assert scoring.otsu_upper_count(skew[:, 0]) == 1                        # raw, the top value alone
+    assert scoring.otsu_rho(skew, np.ones_like(skew, bool)) == 3            # log, the top three
 
 
 def test_rho_rule_otsu_through_main(score, pipeline, monkeypatch):
@@ -834,15 +876,15 @@ def test_rho_rule_otsu_through_main(score, pipeline, monkeypatch):
     seg = np.load(pipeline["seg"])
     B = seg["bounds"]
     present = B[:, :, 1] > B[:, :, 0]
-    expect = score.otsu_rho(np.where(present, m["scores"], 1.0), present)
+    expect = scoring.otsu_rho(np.where(present, m["scores"], 1.0), present)
     assert int(m["rho"]) == expect and int((m["beta"] == 0).sum()) == expect and "rho rule otsu" in str(m["scoring"])
     seen = []
-    real = score.otsu_rho
-    monkeypatch.setattr(score, "otsu_rho", lambda S, p: seen.append((S, p)) or real(S, p) + 1)
+    real = scoring.otsu_counts
+    monkeypatch.setattr(scoring, "otsu_counts", lambda S, p: seen.append((S, p)) or [c + (j == 0) for j, c in enumerate(real(S, p))])
     _, m1 = run(score, pipeline, "gib", "auto", "--rho-rule", "otsu")   # the rule, not the tolerance, sets rho
     assert int(m1["rho"]) == expect + 1 and len(seen) == 1
     np.testing.assert_allclose(seen[0][0][present], m["scores"][present], rtol=1e-6)
-    monkeypatch.setattr(score, "otsu_rho", real)
+    monkeypatch.setattr(scoring, "otsu_counts", real)
     _, tol = run(score, pipeline, "gib", "auto")
     np.testing.assert_allclose(tol["scores"][present], m["scores"][present])   # the rule changes rho, not the scores
     assert "rho rule" not in str(tol["scoring"])

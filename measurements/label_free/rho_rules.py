@@ -4,9 +4,8 @@ For each data set: GiB's subtask scores (paper's Eq. 4-6, 04's gib_scores), then
 then precision / recall / F1 of the rho removed subtasks against the ground truth."""
 import sys, json, glob, argparse
 import numpy as np
-sys.path.insert(0, "/work/main"); sys.path.insert(0, "/work/main/tests")
-from conftest import load_stage
-S = load_stage("04_score")
+sys.path.insert(0, "."); sys.path.insert(0, "measurements")
+import stage04 as S  # noqa: E402  04's functions under their old names
 
 def loo_null(x, cond_max):
     """Leave-one-demo-out scores of the w=1 demos: each w=1 demo scored by Gaussians fitted without it."""

@@ -6,9 +6,8 @@ MinCovDet on X^j). Reports subtask AUROC and recall at rho = n_bad, and per erro
 import sys, glob, json
 import numpy as np
 from sklearn.metrics import roc_auc_score
-sys.path.insert(0, "/work/main"); sys.path.insert(0, "/work/main/tests")
-from conftest import load_stage
-S = load_stage("04_score")
+sys.path.insert(0, "."); sys.path.insert(0, "measurements")
+import stage04 as S  # noqa: E402  04's functions under their old names
 
 def score_with(x, fit_sets, cond_max, mcd=False):
     N, k, _ = x.B.shape

@@ -22,7 +22,7 @@ for D in sys.argv[1:]:
                                    phases=P["phases"], fit=P["fit"], seed=0, scored=scored)
     pres, lab, bad = C.labels(x)
     nb = int(bad.sum())
-    r = R.rhos(np.log(np.maximum(scored[1], 1e-300)), pres, rho_tol)
+    r = R.rhos(np.log(np.maximum(scored[1], 1e-300)), pres, rho_tol, scored[1])
     for k, v in r.items():
         errs[k].append(abs(v - nb) / nb)
     print(f"| {D.rstrip('/').split('/')[-1]} | {nb} | " + " | ".join(f"{v} ({(v - nb) / nb:+.0%})" for v in r.values()) + " |")

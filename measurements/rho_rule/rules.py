@@ -38,10 +38,10 @@ def gap(v, lo=0.1, hi=0.9):
 RULES = ["tolerance", "otsu", "gmm", "gap", "otsu_per_subtask", "max(tolerance, otsu)"]
 
 
-def rhos(logS, present, rho_tol):
+def rhos(logS, present, rho_tol, scores):
     v = logS[present]
     r = dict(tolerance=rho_tol, otsu=otsu(v), gmm=gmm(v), gap=gap(v),
-             otsu_per_subtask=sum(otsu(logS[present[:, j], j]) for j in range(logS.shape[1])))
+             otsu_per_subtask=sc.otsu_rho(scores, present))   # the stage's --rho-rule otsu (gib.scoring)
     r["max(tolerance, otsu)"] = max(r["tolerance"], r["otsu"])
     return r
 
@@ -73,7 +73,7 @@ def main(argv):
         logS = np.log(np.maximum(scores, 1e-300))
         nb = int(bad.sum())
         cells = []
-        for name, rho in rhos(logS, pres, rho_tol).items():
+        for name, rho in rhos(logS, pres, rho_tol, scores).items():
             beta = sc.top_rho_beta(np.where(pres, logS, -np.inf), pres, rho)       # Eq. (2)
             rem = pres & (beta == 0)
             tp = int((rem & bad).sum()); p = tp / max(1, int(rem.sum())); r = tp / nb  # noqa: E702

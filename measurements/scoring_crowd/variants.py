@@ -9,7 +9,7 @@ Usage (repository root): .venv/bin/python measurements/scoring_crowd/variants.py
 """
 import sys, importlib.util, numpy as np
 sys.path.insert(0, '.')
-spec = importlib.util.spec_from_file_location("sc", "04_score.py"); sc = importlib.util.module_from_spec(spec); sys.modules["sc"] = sc; spec.loader.exec_module(sc)
+sys.path.insert(0, 'measurements'); import stage04 as sc  # noqa: E402  04's functions, registered as "sc"
 from gib.io import subtask_rows
 from sklearn.metrics import roc_auc_score
 L = 10

@@ -1,0 +1,230 @@
+"""04_score.py's plumbing: its flags, and its three input artifacts checked to describe the same demos.
+
+The method itself (Eq. 4-6, Eq. 2, the masks) is in 04_score.py; the project's scoring additions
+in gib/scoring.py; the detection metrics in gib/detection.py.
+"""
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gib import scoring
+from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, check_range, demo_starts, episode_ends,
+                    load_demos, load_npz, obs_keys_of)
+from gib.scoring import DEFAULT_SCORING, POOL_SEEDS, RHO_RULES, SCORINGS, bed_run_path
+
+
+@dataclass
+class Inputs:
+    """The three input artifacts, checked to describe the same demos (see load_inputs)."""
+    names: list            # demo names, (N,)
+    demos: list            # gib.io.load_demos' per-demo dicts (obs only where a method needs them)
+    z: np.ndarray          # (sum T_i, latent_dim) BED latents, float64
+    w: np.ndarray          # (N,) BED's w
+    w_binary: np.ndarray   # (N,) BED's rounded w, int
+    B: np.ndarray          # (N, k, 2) subtask bounds [start, end) inside each demo
+    starts: np.ndarray     # (N,) each demo's first row (gib.io.demo_starts)
+    ends: np.ndarray       # (N,) episode ends
+    present: np.ndarray    # (N, k) bool: the subtask has steps
+    subtask_names: list
+    operators: list        # "expert" / "lay" / "lay_1".. / None per demo
+    has_gt: bool           # every demo has gt_subtask_good
+    gt_good: np.ndarray    # (N, k) 1 good, 0 bad, -1 never attempted (all -1 without ground truth)
+    gt_errors: list        # (N, k) error kind names, "" where none
+    cache: dict = field(default_factory=dict)   # gib_scored's results
+    bed_run_id: str | None = None               # --bed's run_id (02), where it has one
+    pool: list = field(default_factory=list)    # --bed-pool: [(path, z, w_binary)] of the other BED runs
+
+
+def load_inputs(args) -> Inputs:
+    needs_obs = args.method == "deminf" or (args.method == "lof" and args.lof_features == "state")
+    obs_keys = []
+    if needs_obs:
+        obs_keys = [key for key in LOWDIM_KEYS if key in obs_keys_of(args.data)]
+        if not obs_keys:
+            raise UserError(f"{args.data} has none of the low-dim obs keys {LOWDIM_KEYS} that {args.method} embeds")
+    D = load_demos(args.data, obs_keys=obs_keys)
+    names, demos = D["demo_names"], D["demos"]
+    T = np.array([len(dm["actions"]) for dm in demos], dtype=np.int64)
+    ends = episode_ends(T)
+    bed = load_bed_run(args.bed, args.data, names, ends)
+    seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
+    check_demo_names(names, seg["demo_names"], args.data, args.segments)
+    B = np.asarray(seg["bounds"], dtype=np.int64)
+    N, k = len(T), int(seg["k"])
+    if B.shape != (N, k, 2):
+        raise UserError(f"{args.segments} bounds have shape {B.shape}, expected ({N}, {k}, 2): rerun 03_segment.py")
+    for i, n in enumerate(names):
+        b = B[i]
+        if b[0, 0] != 0 or b[-1, 1] != T[i] or np.any(b[1:, 0] != b[:-1, 1]) or np.any(b[:, 1] < b[:, 0]):
+            raise UserError(f"{args.segments}: the subtasks of {n} do not tile its {T[i]} steps "
+                            f"(bounds {b.tolist()}): rerun 03_segment.py")
+    has_gt = all(dm["gt_subtask_good"] is not None and len(dm["gt_subtask_good"]) == k for dm in demos)
+    return Inputs(
+        bed_run_id=str(bed["run_id"]) if "run_id" in bed else None,
+        names=names, demos=demos, z=np.asarray(bed["z"], dtype=np.float64), w=np.asarray(bed["w"]),
+        w_binary=np.asarray(bed["w_binary"]).astype(int), B=B, starts=demo_starts(ends), ends=ends,
+        present=B[:, :, 1] > B[:, :, 0], subtask_names=[str(s) for s in seg["subtask_names"]],
+        operators=[dm["operator"] for dm in demos], has_gt=has_gt,
+        gt_good=np.stack([np.asarray(dm["gt_subtask_good"], int) for dm in demos]) if has_gt else np.full((N, k), -1),
+        gt_errors=[list(dm["gt_errors"] or [""] * k) for dm in demos] if has_gt else [[""] * k] * N)
+
+
+def load_bed_run(path, data_path, names, ends) -> dict:
+    """One 02_bed.py run (--bed or a --bed-pool member), checked against the demos of data_path."""
+    bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
+    check_bed_pair_of(path, bed)
+    if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
+        raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
+    check_demo_names(names, bed["demo_names"], data_path, path)
+    if len(bed["episode_ends"]) != len(ends) or np.any(bed["episode_ends"] != ends) or len(bed["z"]) != ends[-1]:
+        raise UserError(f"{path} latents do not match the demo lengths in {data_path}: rerun 02_bed.py")
+    return bed
+
+
+def load_pool(args, x: Inputs) -> list:
+    """--bed-pool's BED runs, each checked as --bed is (load_bed_run), none the same run twice:
+    [(path, z, w_binary)]."""
+    pool, run_ids = [], {x.bed_run_id: str(args.bed)} if x.bed_run_id else {}
+    for path in args.bed_pool or []:
+        if Path(path).resolve() == Path(args.bed).resolve() or any(Path(path).resolve() == Path(p).resolve() for p, _, _ in pool):
+            raise UserError(f"--bed-pool {path} is given twice (or is --bed itself): pool different BED runs")
+        bed = load_bed_run(path, args.data, x.names, x.ends)
+        run_id = str(bed["run_id"]) if "run_id" in bed else None
+        if run_id in run_ids:
+            raise UserError(f"--bed-pool {path} is the same BED run as {run_ids[run_id]} (run_id "
+                            f"{run_id[:12]}): pool runs of different 02_bed.py --seed")
+        if run_id:
+            run_ids[run_id] = str(path)
+        pool.append((str(path), np.asarray(bed["z"], dtype=np.float64), np.asarray(bed["w_binary"]).astype(int)))
+    return pool
+
+
+def check_bed_pair_of(bed_path, bed):
+    """Where 02's checkpoint lies beside --bed, it must come from the same run as --bed (run id).
+    Without it the latents alone are used (a bed.npz made by other means has no checkpoint)."""
+    from gib.nets import bed_checkpoint_run_id, check_bed_pair
+
+    pt = Path(bed_path).with_suffix(".pt")
+    if pt.is_file():
+        npz_id = str(bed["run_id"]) if "run_id" in bed else None
+        check_bed_pair(bed_path, npz_id, bed_checkpoint_run_id(pt), pt)
+
+
+def rho_arg(v: str):
+    if v == "auto":
+        return v
+    try:
+        return int(v)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{v!r} is neither an integer nor 'auto'") from None
+
+
+def build_parser(methods) -> argparse.ArgumentParser:
+    """04's flags. With none at all it builds the default GiB mask of the default data set, the crowd:
+    --scoring robust, BED runs pooled (--bed-pool auto), rho by Otsu's rule (--rho auto)."""
+    p = argparse.ArgumentParser(
+        description="Stage 04: GiB subtask scores (Eq. 4-6) and the beta mask of Eq. 2, or a baseline's mask.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--method", default="gib", choices=methods, help="which mask to make")
+    p.add_argument("--rho", type=rho_arg, default="auto",
+                   help="number of subtasks to remove (Eq. 2), or 'auto': a label-free rule, needing no labels "
+                        "and no policy (--rho-rule says which)")
+    p.add_argument("--rho-rule", default=None, choices=list(RHO_RULES),
+                   help=f"--rho auto's rule (default {RHO_RULES[0]}): 'otsu' sums the upper classes of Otsu's split "
+                        "of each subtask's log scores (gib.scoring.otsu_rho; docs/rho_rule.md); 'tolerance' counts "
+                        "the subtasks above a tolerance from the w = 1 demos' out-of-sample scores "
+                        "(gib.scoring.label_free_rho; the expert-rich set's)")
+    p.add_argument("--summarize", metavar="DIR", default=None,
+                   help="instead of scoring: tabulate DIR/detect_<method>.json of every method (with the "
+                        "recall of each error kind) into DIR/detection.md")
+    p.add_argument("--data", default="data/demos.hdf5", help="demonstrations (01_collect.py)")
+    p.add_argument("--bed", default="data/bed.npz", help="BED latents z and weights w (02_bed.py)")
+    p.add_argument("--bed-pool", nargs="+", metavar="BED", default=["auto"],
+                   help="gib and --rho auto: more BED runs of the same demos, pooled with --bed "
+                        "(gib.scoring.pooled_scores; NOT the paper; docs/pooling.md). 'auto': the runs 02_bed.py "
+                        f"writes beside --bed by default (seeds {' '.join(map(str, POOL_SEEDS))}, e.g. "
+                        f"{bed_run_path('data/bed.npz', POOL_SEEDS[0])}); 'none': --bed alone (the paper); or "
+                        "paths. The other methods and the figures' latents use --bed")
+    p.add_argument("--segments", default="data/segments.npz", help="subtask bounds (03_segment.py)")
+    p.add_argument("--out", default=None, help="output mask; default data/mask_<method>.npz")
+    p.add_argument("--detect-out", default=None,
+                   help="detection metrics JSON; default detect_<out stem minus 'mask_'>.json beside --out")
+    p.add_argument("--figures", default="figures", help="folder for the gib figures ('' to skip them)")
+    p.add_argument("--plot-demos", default="auto",
+                   help="comma-separated demo names for <figures>/mahalanobis_<demo>.png, or 'auto': "
+                        "mahalanobis_contrast.png (the clearest good-vs-bad demo) and mahalanobis_expert.png")
+    p.add_argument("--cond-max", type=float, default=1e6,
+                   help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
+    p.add_argument("--scoring", default=DEFAULT_SCORING, choices=list(SCORINGS),
+                   help="gib: 'paper' is Eq. 4-6 exactly (one Gaussian per subtask, sample mean and "
+                        "covariance, a subtask's score its mean d); 'robust' (NOT the paper; docs/scoring.md; "
+                        "for data where BED must keep demos with errors, e.g. the crowd) is "
+                        "--phases 4 --fit mcd --aggregate p90. The three flags below override the preset")
+    p.add_argument("--phases", type=int, default=None,
+                   help="gib: Gaussians per subtask, one per equal share of its duration (1 = the paper)")
+    p.add_argument("--fit", default=None, choices=["sample", "mcd"],
+                   help="gib: Eq. 5's mu and Sigma as the sample mean and covariance (the paper) or "
+                        "scikit-learn's MinCovDet (robust to the bad steps among the w = 1 demos)")
+    p.add_argument("--aggregate", default=None, choices=["mean", "p90", "sum"],
+                   help="gib: a subtask's score is the mean d over its steps (the paper) or, as variants "
+                        "that are NOT the paper, the 90th percentile or the sum over its steps per "
+                        "median good-subtask length (gib.scoring.aggregate_d)")
+    p.add_argument("--put-back", metavar="KIND", default=None,
+                   help="oracle_subtask: keep the bad subtasks of this error kind (the harm study, make harm); "
+                        "the mask's method becomes oracle_subtask+KIND")
+    p.add_argument("--lof-neighbors", type=int, default=20, help="lof: n_neighbors")
+    p.add_argument("--lof-features", default="latent", choices=["latent", "state"],
+                   help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
+    p.add_argument("--deminf-steps", type=int, default=1000, help="deminf: VAE training steps")
+    p.add_argument("--deminf-chunk", type=int, default=8, help="deminf: action chunk length H")
+    p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs, gib's MinCovDet)")
+    return p
+
+
+def pool_paths(args) -> list:
+    """--bed-pool's paths: 'auto' -> 02's default pool runs beside --bed, 'none' -> []."""
+    if args.bed_pool == ["auto"]:
+        return [bed_run_path(args.bed, s) for s in POOL_SEEDS]
+    if args.bed_pool == ["none"]:
+        return []
+    if "auto" in args.bed_pool or "none" in args.bed_pool:
+        raise UserError(f"--bed-pool {' '.join(args.bed_pool)}: 'auto' and 'none' stand alone, not among paths")
+    return list(args.bed_pool)
+
+
+def validate(args):
+    """Every flag and every output path, before any work; returns (mask name, out, detect_out, figure paths)."""
+    if args.put_back and args.method != "oracle_subtask":
+        raise UserError(f"--put-back is for --method oracle_subtask (the harm study), not {args.method}")
+    name = args.method + (f"+{args.put_back}" if args.put_back else "")  # the mask's method
+    out = Path(args.out or f"data/mask_{name}.npz")
+    stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
+    detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
+    check_range("cond_max", args.cond_max, 1.0, lo_open=True)
+    if args.rho != "auto":
+        check_range("rho", args.rho, 0, what="the number of subtasks to remove")
+        if args.rho_rule is not None:
+            raise UserError(f"--rho-rule {args.rho_rule} sets rho under --rho auto; it cannot change --rho {args.rho}")
+    args.rho_rule = args.rho_rule or scoring.RHO_RULES[0]
+    args.scoring_label = scoring.resolve_scoring(args)
+    for flag in ("phases", "lof_neighbors", "deminf_steps", "deminf_chunk"):
+        check_range(flag, getattr(args, flag), 1)
+    # the pool only matters where GiB's scores do: the gib mask, or rho set from them
+    args.bed_pool = pool_paths(args) if args.method == "gib" or args.rho == "auto" else []
+    for p in args.bed_pool if Path(args.bed).is_file() else []:  # (a missing --bed is named first, by load_inputs)
+        if not Path(p).is_file():
+            raise UserError(f"--bed-pool {p} not found: run 02_bed.py (it trains the pool runs, --pool-seeds, by "
+                            f"default) or pass --bed-pool none for one BED run")
+    from gib.figures import score_figure_paths
+
+    figs = score_figure_paths(args.figures, args.plot_demos) if args.figures and args.method == "gib" else {}
+    pt = Path(args.bed).with_suffix(".pt")
+    check_paths({"--data": args.data, "--bed": args.bed, "--segments": args.segments,
+                 "the checkpoint beside --bed": pt if pt.is_file() else None,
+                 **{f"--bed-pool {p}": p for p in args.bed_pool}},
+                {"--out": out, "--detect-out": detect_out, **{f"--figures {f.name}": f for f in figs.values()}})
+    return name, out, detect_out, figs
