@@ -80,6 +80,8 @@ def eq3_terms(w, bc, g, z, m, c, h, q, size_weight):
 
     w  (N,)       demo weights
     bc (N,)       per-demo action error: the mean over demo i's steps of ||pi_hat_theta(s) - a||^2
+                  (Deviation: the paper sums over the demo's (s, a); with a sum, a demo's length would
+                  drive its weight)
     g  (N, latent_dim)     terminal latents g_i
     z  (N, T, latent_dim)  latent paths z_i resampled to the common length T
     size_weight   the paper's k (the size prior's weight)

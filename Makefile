@@ -237,18 +237,31 @@ headroom: $(VENV)/.installed
 	@cat $(HR)/headroom.md
 
 # ---- learning curve: full-task success against the training budget ------------------
-# On expert-rich collection seed LC_COLLECT (not collection 0, which the tables report), so the
-# budget is not chosen on the data the tables report. One policy per (denoiser, mask, budget, seed): the cosine schedule
+# On collection seed LC_COLLECT (not collection 0, which the tables report), so the budget is not
+# chosen on the data the tables report: expert-rich collection 1 by default. One policy per (denoiser, mask, budget, seed): the cosine schedule
 # depends on the budget, so a longer run's early checkpoint is not a shorter run.
+# LC_CONFIG=crowd (issue #37): the crowd's curve, on held-out crowd collection 101 (the headroom study's,
+# whose 12000-step All data and ground-truth policies it shares), All data and the ground-truth mask, to
+# 24000 steps, into lc-crowd/ and figures/learning_curve_crowd.png.
+LC_CONFIG    ?= expert-rich
+ifeq ($(LC_CONFIG),crowd)
+LC_COLLECT   ?= 101
+LC_MASKS     ?= all oracle_subtask
+LC_SEEDS     ?= 0 1 2
+LC_BUDGETS   ?= 3000 6000 12000 24000
+LC := lc-crowd
+else
 LC_COLLECT   ?= 1
 LC_MASKS     ?= oracle all
 LC_SEEDS     ?= 0 1
 LC_BUDGETS   ?= 300 600 1500 3000 6000 12000
-LC_DENOISERS ?= unet
 LC := lc
+endif
+LC_DENOISERS ?= unet
+LC_FIGURE := figures/learning_curve$(if $(filter crowd,$(LC_CONFIG)),_crowd).png
 
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py --config expert-rich --seed $(LC_COLLECT) --out $@ --figures ""  # measured on it
+	$(PY) 01_collect.py --config $(LC_CONFIG) --seed $(LC_COLLECT) --out $@ --figures ""  # measured on it
 $(LC)/data/bed.npz: $(LC)/data/demos.hdf5 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $@ --seed 0 $(PAPER_BED) --figures ""
 $(LC)/data/segments.npz: $(LC)/data/demos.hdf5 03_segment.py
@@ -272,7 +285,7 @@ $(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),$(fo
 
 learning-curve: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(LC_EVALS)
-	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out figures/learning_curve.png | tee $(LC)/learning_curve.txt
+	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out $(LC_FIGURE) | tee $(LC)/learning_curve.txt
 
 # ---- the committed figures ----------------------------------------------------------------------
 # The README's figures live in docs/figures/ and change only here: after make reproduce (and any study
@@ -282,4 +295,4 @@ figures:
 	mkdir -p docs/$(FIG) && cp $(FIG)/*.png docs/$(FIG)/
 
 clean:
-	rm -rf data runs results expert-rich headroom  # not lc/: the learning curve's policies take hours
+	rm -rf data runs results expert-rich headroom  # not lc/ or lc-crowd/: the learning curves' policies take hours

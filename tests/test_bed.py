@@ -260,3 +260,28 @@ def test_cli_one_line_error(tmp_path):
                         "--out", str(tmp_path / "b.npz")], capture_output=True, text=True, cwd=root)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "run 01_collect.py first" in r.stderr
+
+
+class _Payload:
+    """Unpickling this calls open(path, "w"): a checkpoint that runs code when loaded."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (str(self.path), "w"))
+
+
+def test_a_bed_checkpoint_never_runs_code(tmp_path):
+    """gib.nets loads bed.pt with weights_only=True: a payload that would create a file is refused in
+    one line, and the file is never created (the checkpoints 02 writes hold only tensors and plain types)."""
+    from gib.nets import bed_checkpoint_run_id, load_bed_encoder
+
+    victim = tmp_path / "pwned.txt"
+    pt = tmp_path / "bed.pt"
+    torch.save({"config": {}, "run_id": _Payload(victim)}, pt)
+    for load in (load_bed_encoder, bed_checkpoint_run_id):
+        with pytest.raises(UserError, match="is not a BED checkpoint .*rerun 02_bed.py"):
+            load(pt)
+    assert not victim.exists()
+

@@ -11,12 +11,12 @@ export MUJOCO_GL=egl MPLBACKEND=Agg
 for c in crowd:0 crowd:101 crowd:102 crowd:103 expert-rich:0; do
   cfg=${c%%:*}; s=${c##*:}; D=$W/${cfg}_s$s; mkdir -p $D
   [ -f $D/demos.hdf5 ] || $PY 01_collect.py --config $cfg --seed $s --out $D/demos.hdf5 --figures "" > $D/collect.log
-  [ -f $D/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $D/bed.npz --seed 0 --figures "" > $D/bed.log
+  [ -f $D/bed.npz ] || $PY 02_bed.py --pool-seeds --m 0.5 --data $D/demos.hdf5 --out $D/bed.npz --seed 0 --figures "" > $D/bed.log
   for r in rest reclose; do
     mkdir -p $D/$r
     $PY 03_segment.py --data $D/demos.hdf5 --out $D/$r/segments.npz --close-rule $r --figure "" > $D/$r/seg.log
     for m in gib lof deminf bed oracle_subtask; do
-      $PY 04_score.py --method $m --rho auto --data $D/demos.hdf5 --bed $D/bed.npz --segments $D/$r/segments.npz \
+      $PY 04_score.py --bed-pool none --scoring paper --rho-rule tolerance --method $m --rho auto --data $D/demos.hdf5 --bed $D/bed.npz --segments $D/$r/segments.npz \
           --figures "" --out $D/$r/mask_$m.npz > $D/$r/score_$m.log
     done
     $PY 04_score.py --summarize $D/$r/ > /dev/null

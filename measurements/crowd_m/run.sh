@@ -10,9 +10,9 @@ export MUJOCO_GL=egl MPLBACKEND=Agg
 for s in 101 102 103; do D=$W/crowd_s$s; for m in 0.2 0.3 0.4 0.5 0.6; do
   O=$D/m$m; mkdir -p $O
   if [ $m = 0.5 ]; then cp $D/bed.npz $O/bed.npz; else
-    [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed 0 --m $m --figures "" > $O/bed.log; fi
+    [ -f $O/bed.npz ] || $PY 02_bed.py --pool-seeds --data $D/demos.hdf5 --out $O/bed.npz --seed 0 --m $m --figures "" > $O/bed.log; fi
   for meth in gib lof; do
-    $PY 04_score.py --method $meth --rho auto --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/reclose/segments.npz \
+    $PY 04_score.py --bed-pool none --scoring paper --rho-rule tolerance --method $meth --rho auto --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/reclose/segments.npz \
         --figures "" --out $O/mask_$meth.npz > $O/score_$meth.log
   done
   $PY measurements/detect_line.py "$s" "$m" "$O" gib lof >> $OUT

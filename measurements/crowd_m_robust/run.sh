@@ -12,12 +12,12 @@ for s in $SEEDS; do D=$W/crowd_s$s; mkdir -p $D
   [ -f $D/segments.npz ] || $PY 03_segment.py --data $D/demos.hdf5 --out $D/segments.npz --figure "" > $D/seg.log
   B=${BED_SEED:-0}
   for m in $MS; do O=$D/m$m$([ $B = 0 ] || echo _bed$B); mkdir -p $O
-    [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed $B --m $m --figures "" > $O/bed.log
-    $PY 04_score.py --method gib --scoring robust --rho auto --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/segments.npz \
+    [ -f $O/bed.npz ] || $PY 02_bed.py --pool-seeds --data $D/demos.hdf5 --out $O/bed.npz --seed $B --m $m --figures "" > $O/bed.log
+    $PY 04_score.py --bed-pool none --rho-rule tolerance --method gib --scoring robust --rho auto --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/segments.npz \
         --figures "" --out $O/mask_gib.npz > $O/score_gib.log
     rho=$($PY -c "import numpy as np; print(int(np.load('$O/mask_gib.npz')['rho']))")
     for meth in lof deminf; do
-      $PY 04_score.py --method $meth --rho $rho --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/segments.npz \
+      $PY 04_score.py --bed-pool none --scoring paper --method $meth --rho $rho --data $D/demos.hdf5 --bed $O/bed.npz --segments $D/segments.npz \
           --figures "" --out $O/mask_$meth.npz > $O/score_$meth.log
     done
     $PY measurements/detect_line.py "$s" "$m" "$O" gib lof deminf >> $OUT

@@ -18,7 +18,7 @@ ln -sf $(realpath data/demos.hdf5) $W/crowd_s0/demos.hdf5
 ln -sf $(realpath data/segments.npz) $W/crowd_s0/segments.npz
 bed() {  # bed D M SEED: the BED run's folder, trained if missing
   local O=$1/m$2$([ $3 = 0 ] || echo _bed$3); mkdir -p $O
-  [ -f $O/bed.npz ] || $PY 02_bed.py --data $1/demos.hdf5 --out $O/bed.npz --seed $3 --m $2 --figures "" > $O/bed.log
+  [ -f $O/bed.npz ] || $PY 02_bed.py --pool-seeds --data $1/demos.hdf5 --out $O/bed.npz --seed $3 --m $2 --figures "" > $O/bed.log
   echo $O
 }
 for s in 0 101 102 103; do D=$W/crowd_s$s
@@ -27,10 +27,10 @@ for s in 0 101 102 103; do D=$W/crowd_s$s
     pool=$([ $how != one ] && echo "--bed-pool $(bed $D $m 1)/bed.npz $(bed $D $m 2)/bed.npz" || true)
     rule=$([ $how = otsu ] && echo "--rho-rule otsu" || true)
     [ -f $O/detect_lof.json ] && continue   # done on an earlier run
-    $PY 04_score.py --method gib --scoring $sc --rho auto $rule --data $D/demos.hdf5 --bed $B/bed.npz $pool \
+    $PY 04_score.py --bed-pool none --rho-rule tolerance --method gib --scoring $sc --rho auto $rule --data $D/demos.hdf5 --bed $B/bed.npz $pool \
         --segments $D/segments.npz --figures "" --out $O/mask_gib.npz > $O/score_gib.log
     rho=$($PY -c "import numpy as np; print(int(np.load('$O/mask_gib.npz')['rho']))")
-    $PY 04_score.py --method lof --rho $rho --data $D/demos.hdf5 --bed $B/bed.npz \
+    $PY 04_score.py --bed-pool none --scoring paper --method lof --rho $rho --data $D/demos.hdf5 --bed $B/bed.npz \
         --segments $D/segments.npz --figures "" --out $O/mask_lof.npz > $O/score_lof.log
   done
 done

@@ -8,7 +8,7 @@ for s in 107 108 109 110 111 112 113 114; do D=$W/crowd_s$s; mkdir -p $D
   [ -f $D/demos.hdf5 ] || $PY 01_collect.py --config crowd --seed $s --out $D/demos.hdf5 --figures "" > $D/collect.log
   [ -f $D/segments.npz ] || $PY 03_segment.py --data $D/demos.hdf5 --out $D/segments.npz --figure "" > $D/seg.log
   for b in 0 1 2; do O=$D/m0.3$([ $b = 0 ] || echo _bed$b); mkdir -p $O
-    [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed $b --m 0.3 --figures "" > $O/bed.log
+    [ -f $O/bed.npz ] || $PY 02_bed.py --pool-seeds --data $D/demos.hdf5 --out $O/bed.npz --seed $b --m 0.3 --figures "" > $O/bed.log
   done
   echo "crowd_s$s done $(date +%T)"
 done

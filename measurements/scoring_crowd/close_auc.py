@@ -9,7 +9,7 @@ from sklearn.metrics import roc_auc_score
 tmp = tempfile.mkdtemp()
 for s in sys.argv[1:]:
     D=s
-    subprocess.run(f".venv/bin/python 04_score.py --method gib --rho 0 --data {D}/demos.hdf5 --bed {D}/bed.npz --segments {D}/reclose/segments.npz --figures '' --out {tmp}/g.npz > /dev/null", shell=True)
+    subprocess.run(f".venv/bin/python 04_score.py --bed-pool none --scoring paper --method gib --rho 0 --data {D}/demos.hdf5 --bed {D}/bed.npz --segments {D}/reclose/segments.npz --figures '' --out {tmp}/g.npz > /dev/null", shell=True)
     d=np.load(f'{tmp}/g.npz')['d']; B=np.load(f'{D}/reclose/segments.npz')['bounds']; dm=load_demos(f'{D}/demos.hdf5')
     T=np.array([len(x['actions']) for x in dm['demos']]); st=demo_starts(episode_ends(T))
     y=[]; f={k:[] for k in ['mean','p90','last10','max','len']}

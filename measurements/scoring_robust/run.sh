@@ -12,10 +12,10 @@ for D in "$@"; do
   n=$(basename $D)
   for sc in paper robust; do
     R=$D/scoring_$sc; mkdir -p $R
-    $PY 04_score.py --method gib --scoring $sc --rho auto --data $D/demos.hdf5 --bed $D/bed.npz --segments $D/reclose/segments.npz --figures "" --out $R/mask_gib.npz > $R/score_gib.log
+    $PY 04_score.py --bed-pool none --rho-rule tolerance --method gib --scoring $sc --rho auto --data $D/demos.hdf5 --bed $D/bed.npz --segments $D/reclose/segments.npz --figures "" --out $R/mask_gib.npz > $R/score_gib.log
     rho=$($PY -c "import numpy as np; print(int(np.load('$R/mask_gib.npz')['rho']))")
     for m in lof deminf bed oracle_subtask; do
-      $PY 04_score.py --method $m --rho $rho --data $D/demos.hdf5 --bed $D/bed.npz --segments $D/reclose/segments.npz \
+      $PY 04_score.py --bed-pool none --scoring paper --method $m --rho $rho --data $D/demos.hdf5 --bed $D/bed.npz --segments $D/reclose/segments.npz \
           --figures "" --out $R/mask_$m.npz > $R/score_$m.log
     done
     $PY 04_score.py --summarize $R/ > /dev/null

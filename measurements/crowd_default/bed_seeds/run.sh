@@ -8,9 +8,9 @@ set -e
 W=${1:-/tmp/bed_seeds}; PY=.venv/bin/python; OUT=measurements/crowd_default/bed_seeds
 D=data; export MPLBACKEND=Agg  # the crowd, make's default (crowd/data before the default moved)
 for s in 0 1 2; do O=$W/s$s; mkdir -p $O
-  [ -f $O/bed.npz ] || $PY 02_bed.py --data $D/demos.hdf5 --out $O/bed.npz --seed $s --m 0.3 --figures "" > $O/bed.log
+  [ -f $O/bed.npz ] || $PY 02_bed.py --pool-seeds --data $D/demos.hdf5 --out $O/bed.npz --seed $s --m 0.3 --figures "" > $O/bed.log
   for m in gib lof deminf bed oracle; do
-    $PY 04_score.py --method $m --rho auto --scoring robust --data $D/demos.hdf5 --bed $O/bed.npz \
+    $PY 04_score.py --bed-pool none --rho-rule tolerance --method $m --rho auto --scoring robust --data $D/demos.hdf5 --bed $O/bed.npz \
         --segments $D/segments.npz --figures "" --out $O/mask_$m.npz > $O/score_$m.log
   done
 done
