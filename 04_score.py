@@ -40,8 +40,8 @@ Writes: data/mask_<method>.npz (keys in the README's artifact contract), data/de
 
 Example:
     python 04_score.py                           # the default GiB mask: data/mask_gib.npz
-    python 04_score.py --rho 60                  # rho fixed, as in the paper (which tunes it on policies)
-    python 04_score.py --scoring paper --bed-pool none --rho 60 --out data/mask_paper.npz   # the paper exactly
+    python 04_score.py --rho 40                  # rho fixed, as in the paper (which tunes it on policies)
+    python 04_score.py --scoring paper --bed-pool none --rho 40 --out data/mask_paper.npz   # the paper exactly
     python 04_score.py --method lof              # a baseline, removing as many subtasks as GiB
 """
 from __future__ import annotations

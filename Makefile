@@ -1,7 +1,7 @@
 # gib-reference: two commands on a fresh machine
 #   make reproduce   create .venv, install, run 01 -> 06, print the result table
 #   make test        create .venv, install, run the test suite
-# Targets are files: a rerun skips what is done (and redoes a stage whose script changed). reproduce trains JOBS (default 2) policies at once.
+# Targets are files: a rerun skips what is done (and redoes a stage whose script changed). reproduce trains JOBS (default: the number of cores) policies at once.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -23,10 +23,12 @@ EPISODES ?= 100
 # RHOS: make rho-sweep's grid (a measurement axis, not a default). The crowd's, where most demos
 # have an error, reaches further: 120 of the 158 subtasks present in collection 0
 RHOS     ?= $(if $(filter crowd,$(CONFIG)),0 30 60 90 120,0 10 20 30 40 50 60)
-# Two policies train at once with one torch thread each: on 2 cores that is faster than one
-# at a time with two threads (measured 130 ms/step each, against 240 when oversubscribed).
-JOBS     ?= 2
-THREADS  ?= $(if $(filter 1,$(JOBS)),2,1)
+# JOBS policies train at once (default: one per core) with one torch thread each: on 2 cores two at
+# once is faster than one at a time with two threads (measured 130 ms/step each, against 240 when
+# oversubscribed). JOBS=1 gives the one training every core.
+NPROC    := $(shell nproc 2>/dev/null || echo 2)
+JOBS     ?= $(NPROC)
+THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
 
 .PHONY: reproduce test venv rho-sweep learning-curve harm headroom figures clean FORCE
 .DEFAULT_GOAL := reproduce
