@@ -14,7 +14,7 @@ Samples with beta = 0 are never drawn.
 Reads:  data/demos.hdf5 (01_collect.py), data/mask_<method>.npz (04_score.py)
 Writes: runs/policy_<method>_s<seed>.pt, a checkpoint with the config, the
         normalisers, the EMA weights and metadata (mask method, seed, rho,
-        env_args, step limit for evaluation, loss curve, training time).
+        env_args, step limit for evaluation, loss curve, training time and FLOPs: flops_per_step, train_flops).
 
 Example:
     python 05_train_policy.py --data data/demos.hdf5 --mask data/mask_gib.npz \
@@ -30,7 +30,8 @@ import numpy as np
 import torch
 from gib.progress import progress_bar
 
-from gib.diffusion import EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device
+from gib.diffusion import (EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device,
+                           training_step_flops)
 from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, load_demos,
                     load_npz, run_cli, save_torch, seed_everything)
 
@@ -195,6 +196,11 @@ def main(args):
                 collection_seeds=data["collection_seeds"], step_limit=data["step_limit"],
                 n_samples_kept=int(M), n_samples_total=int(len(sw)), n_demos=int(data["n_demos"]), device=str(device))
 
+    # compute is reported as FLOPs beside wall time: one step on a batch of this run's shape, counted once
+    first = torch.arange(min(args.batch_size, M), device=device)
+    flops_per_step = training_step_flops(policy, Ot[obs_rows_t[first]], At[act_rows_t[first]], elem_w_t[first])
+    meta.update(flops_per_step=int(flops_per_step), train_flops=int(flops_per_step) * int(args.steps))
+
     curve, t0, running = [], time.time(), None
     bar = progress_bar(range(1, args.steps + 1), desc=f"train {mask['method']}", dynamic_ncols=True, mininterval=1.0)
     for n in bar:
@@ -210,7 +216,8 @@ def main(args):
     save_torch(args.out, make_checkpoint(policy, ema, **meta, steps=int(args.steps), train_time_s=float(train_time),
                                          final_loss=float(running), loss_curve=curve))
     print(f"wrote {args.out}: {M}/{len(sw)} samples kept (mask {meta['mask_method']}, rho {meta['rho']}), "
-          f"{args.steps} steps in {train_time:.0f} s, final loss {running:.4f}")
+          f"{args.steps} steps in {train_time:.0f} s ({meta['train_flops'] / 1e12:.1f} TFLOP, "
+          f"{flops_per_step / 1e9:.2f} GFLOP per step), final loss {running:.4f}")
 
 
 if __name__ == "__main__":

@@ -256,7 +256,8 @@ def evaluate(args):
                eval_seeds=[int(seeds[0]), int(seeds[-1])], episode_env_seeds=[int(x) for x in seeds],
                mean_episode_steps=float(steps.mean()),
                wall_s=float(wall), policy=str(args.policy), ddim_steps=int(args.ddim_steps or policy.cfg.num_infer_steps),
-               train_steps=int(meta.get("steps", -1)), denoiser=denoiser_label(policy.cfg))
+               train_steps=int(meta.get("steps", -1)), denoiser=denoiser_label(policy.cfg),
+               train_flops=meta.get("train_flops"))   # 05's FLOP count (None for older checkpoints)
     save_json(out, res)
     print(f"wrote {out}: " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, res["subtask_success"]))
           + f", full task {res['full_task_success']:.2f} over {args.episodes} episodes ({wall:.0f} s)")

@@ -397,3 +397,18 @@ def resolve_device(name: str) -> torch.device:
             raise UserError(f"--device {name}: this machine has no CUDA device (use --device cpu or auto)")
         return torch.device(name)
     raise UserError(f"--device {name!r}: use auto, cpu or cuda")
+
+
+def training_step_flops(policy: "DiffusionPolicy", obs, actions, elem_weight=None) -> int:
+    """FLOPs of one training step's forward and backward pass on this batch, as counted by
+    torch.utils.flop_counter.FlopCounterMode (matrix products and convolutions; elementwise ops and
+    the optimiser step are not counted). Uses its own generator and leaves no gradient behind, so a
+    training run that calls it first trains exactly as one that does not."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    gen = torch.Generator(device=obs.device).manual_seed(0)
+    with FlopCounterMode(display=False) as counter:
+        policy.per_sample_loss(obs, actions, elem_weight=elem_weight, generator=gen).mean().backward()
+    policy.zero_grad(set_to_none=True)
+    return int(counter.get_total_flops())
+

@@ -256,8 +256,12 @@ def check_bed_pair(npz_path, npz_run_id, ck_run_id, pt_path):
 def _load_ck(p):
     """A checkpoint's tensors and plain types only: weights_only=True never runs code from the file
     (a pickled object that would call a function is refused, in one line)."""
+    import warnings
+
     try:
-        return torch.load(p, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():   # torch's note on a foreign pickle protocol: the refusal below says it
+            warnings.simplefilter("ignore")
+            return torch.load(p, map_location="cpu", weights_only=True)
     except Exception as e:
         raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
 

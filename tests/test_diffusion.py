@@ -167,3 +167,29 @@ def test_checkpoint_round_trip(tmp_path, den):
     o = torch.randn(2, 2, 3)
     torch.testing.assert_close(pol2.sample(o, generator=torch.Generator().manual_seed(0)),
                                ema.model.sample(o, generator=torch.Generator().manual_seed(0)))
+
+
+def test_training_step_flops_of_a_tiny_mlp_match_a_hand_count():
+    """gib.diffusion.training_step_flops on a tiny MLP denoiser against a hand count: FlopCounterMode
+    counts matrix products only, 2*B*in*out per Linear forward; backward adds 2*B*in*out for the weight
+    gradient and, where the layer's input needs a gradient, 2*B*in*out for it. Only the first layer of
+    the step embedding takes an input with no gradient (the sinusoidal embedding of k)."""
+    from gib.diffusion import training_step_flops
+
+    obs_dim, B = 3, 5
+    cfg = PolicyConfig(obs_dim=obs_dim, action_dim=2, obs_horizon=2, pred_horizon=4, denoiser="mlp", width=8, depth=1,
+                       step_emb_dim=4)
+    rng = np.random.default_rng(0)
+    policy = DiffusionPolicy(cfg, Normalizer.fit(rng.normal(size=(20, obs_dim))), Normalizer.fit(rng.normal(size=(20, 2))))
+    net = policy.net
+    linears = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+    first = net.step_emb[1]
+    hand = sum(2 * B * lin.in_features * lin.out_features * (2 if lin is first else 3) for lin in linears)
+    # by shapes: c = 4 + 2*3 = 10; step_emb 4->16->4; inp 4*2+10 -> 8; block 8->8, 8->8, film 10->16; out 8->8
+    assert hand == 2 * B * (4 * 16 * 2 + (16 * 4 + 18 * 8 + 8 * 8 + 8 * 8 + 10 * 16 + 8 * 8) * 3)
+    obs = torch.randn(B, 2, obs_dim)
+    act = torch.randn(B, 4, 2)
+    before = [p.detach().clone() for p in policy.parameters()]
+    assert training_step_flops(policy, obs, act) == hand
+    assert all(p.grad is None for p in policy.parameters())                   # no gradient left behind
+    assert all(torch.equal(a, p) for a, p in zip(before, policy.parameters()))  # and no weight changed
