@@ -406,6 +406,11 @@ def validate(args):
     check_range("lr_w", args.lr_w, 0.0, lo_open=True)
     if Path(args.out).suffix != ".npz":
         raise UserError(f"--out {args.out} must end in .npz (the checkpoint goes beside it as .pt)")
+    for s in args.pool_seeds:
+        check_range("pool_seeds", s, 0, 2**32 - 1)
+    if args.seed in args.pool_seeds or len(set(args.pool_seeds)) != len(args.pool_seeds):
+        raise UserError(f"--pool-seeds {' '.join(map(str, args.pool_seeds))} must differ from --seed {args.seed} and "
+                        "from each other (give the flag with no seeds for one run)")
 
 
 def run_bed(data, args, out: Path, figs: Path | None) -> dict:

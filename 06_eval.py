@@ -542,8 +542,11 @@ def main(args):
     modes = [bool(args.policy), bool(args.summarize), bool(args.rho_sweep), bool(args.learning_curve)]
     if sum(modes) > 1:
         raise UserError("give one of --policy (evaluate), --summarize DIR, --rho-sweep DIR or --learning-curve DIR")
-    if sum(modes) == 0:  # no flags at all: evaluate 05's default policy
+    if sum(modes) == 0:  # no mode: evaluate 05's default policy
         args.policy = DEFAULT_POLICY
+    if args.policy and args.out and Path(args.out).suffix != ".json":
+        raise UserError(f"--out {args.out}: an evaluation is a .json file (a figure's path goes with --summarize, "
+                        "--rho-sweep or --learning-curve)")
     if args.learning_curve:
         return learning_curve(args)
     if args.summarize:

@@ -74,7 +74,7 @@ SCORING  ?= paper
 RHO_RULE ?= tolerance
 endif
 # 1 2: 02's default --pool-seeds (gib/scoring.py POOL_SEEDS), named here for make's file list
-POOL_SEEDS := $(if $(BED_POOL),$(filter-out none,$(BED_POOL)),1 2)
+POOL_SEEDS := $(if $(BED_POOL),$(filter-out none 0,$(BED_POOL)),1 2)
 POOL_FILES := $(foreach s,$(POOL_SEEDS),$(P)data/bed_s$(s).npz)
 BED_FLAGS  := $(if $(BED_M),--m $(BED_M)) $(if $(BED_POOL),--pool-seeds $(POOL_SEEDS))
 SCORE_FLAGS := $(if $(SCORING),--scoring $(SCORING)) $(if $(BED_POOL),--bed-pool $(or $(POOL_FILES),none))
@@ -84,11 +84,13 @@ RHO_FLAG   := $(if $(filter-out auto,$(RHO)),--rho $(RHO),$(if $(RHO_RULE),--rho
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py $(if $(P),--config $(CONFIG)) --out $@ --figures $(FIG)  # seed 0, low-dim
 
-# bed_m.txt records BED_M and BED_POOL and changes only when they do, so that a new choice retrains BED;
-# rho_rule.txt records RHO, RHO_RULE, SCORING and BED_POOL, so that a new choice rebuilds the masks (the rho
-# sweep's too: their scores depend on SCORING)
+# bed_m.txt records BED_M and changes only when it does, so that a new m retrains BED (a new BED_POOL only
+# adds the runs it lacks); scoring.txt records SCORING and BED_POOL, rho_rule.txt also RHO and RHO_RULE, so
+# that a new choice rebuilds the masks that depend on it (the rho sweep's fixed-rho masks: scoring.txt only)
 $(P)data/bed_m.txt: FORCE
-	@mkdir -p $(@D); echo "$(BED_FLAGS)" | cmp -s - $@ || echo "$(BED_FLAGS)" > $@
+	@mkdir -p $(@D); echo "$(BED_M)" | cmp -s - $@ || echo "$(BED_M)" > $@
+$(P)data/scoring.txt: FORCE
+	@mkdir -p $(@D); echo "$(SCORE_FLAGS)" | cmp -s - $@ || echo "$(SCORE_FLAGS)" > $@
 $(P)data/rho_rule.txt: FORCE
 	@mkdir -p $(@D); echo "$(RHO_FLAG) $(SCORE_FLAGS)" | cmp -s - $@ || echo "$(RHO_FLAG) $(SCORE_FLAGS)" > $@
 FORCE:
@@ -130,7 +132,7 @@ reproduce: $(VENV)/.installed
 
 # ---- the paper's Fig. 5: full-task success against rho (GiB masks) ---------
 define RHO_MASK_RULE
-$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/rho_rule.txt $(P)data/segments.npz $(SCORE_DEPS)
+$(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/scoring.txt $(P)data/segments.npz $(SCORE_DEPS)
 	$(PY) 04_score.py --method gib --rho $(1) $(SCORE_FLAGS) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
 	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
 endef

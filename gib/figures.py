@@ -7,7 +7,7 @@ beta, rho) even where the code names differ (see README "Notation").
     01_collect.py   plot_collect_paths, plot_collect_frames
     02_bed.py       plot_bed_weights, plot_bed_loss
     03_segment.py   plot_segments
-    04_score.py     plot_scores_ranked, plot_latent_pca, plot_mahalanobis_demo (pick_plot_demos)
+    04_score.py     save_score_figures: plot_scores_ranked, plot_latent_pca, plot_mahalanobis_demo (pick_plot_demos)
     06_eval.py      plot_success, plot_learning_curve, plot_rho_sweep
 """
 from __future__ import annotations
@@ -477,7 +477,7 @@ def plot_mahalanobis_demo(path, name, i, d, B, starts, scores, beta, gt_good, gt
 
 def pick_plot_demos(spec, names, scores, gt_good, operators) -> dict:
     """{figure label: demo index}. 'auto': 'contrast', the demo with the clearest good-vs-bad contrast
-    (like the paper's Fig. 2), and 'expert', a typical expert demo where there are experts; the file
+    (like the paper's Fig. 2), and 'expert', a typical expert demo where the data has experts (not the crowd); the file
     names do not depend on which demo a run picks. Otherwise each named demo under its own name."""
     if spec != "auto":
         want = [s.strip() for s in spec.split(",") if s.strip()]

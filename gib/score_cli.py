@@ -99,8 +99,29 @@ def load_pool(args, x: Inputs) -> list:
                             f"{run_id[:12]}): pool runs of different 02_bed.py --seed")
         if run_id:
             run_ids[run_id] = str(path)
+        check_same_settings(args.bed, path)
         pool.append((str(path), np.asarray(bed["z"], dtype=np.float64), np.asarray(bed["w_binary"]).astype(int)))
     return pool
+
+
+SEED_ONLY = ("seed", "data", "out", "figures", "threads", "pool_seeds")   # what may differ between pooled runs
+
+
+def check_same_settings(bed_path, pool_path):
+    """Runs are pooled only if 02 trained them with the same settings but the seed: where both checkpoints
+    lie beside their .npz, their stored 02 arguments must agree (a stale bed_s1.npz of another --m must
+    not be pooled with a new bed.npz)."""
+    from gib.nets import _load_ck
+
+    pts = [Path(bed_path).with_suffix(".pt"), Path(pool_path).with_suffix(".pt")]
+    if not all(pt.is_file() for pt in pts):
+        return
+    a, b = ({k: v for k, v in (_load_ck(pt).get("args") or {}).items() if k not in SEED_ONLY} for pt in pts)
+    differ = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    if differ:
+        raise UserError(f"--bed-pool {pool_path} was trained with other settings than --bed {bed_path} ("
+                        + ", ".join(f"{k} {b.get(k)} vs {a.get(k)}" for k in differ[:3])
+                        + "): rerun 02_bed.py, which trains the pool runs with --bed's settings")
 
 
 def check_bed_pair_of(bed_path, bed):

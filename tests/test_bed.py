@@ -285,3 +285,12 @@ def test_a_bed_checkpoint_never_runs_code(tmp_path):
             load(pt)
     assert not victim.exists()
 
+
+def test_pool_seeds_must_differ_from_the_seed(bed, tmp_path, synth_h5):
+    """A pool seed equal to --seed (e.g. `02_bed.py --seed 1` with the default pool 1 2) or a repeated one
+    would train one run twice and leave 04 two copies to pool: refused before any work."""
+    for extra in (["--seed", "1"], ["--pool-seeds", "3", "3"]):
+        with pytest.raises(UserError, match="must differ from --seed"):
+            bed.main(bed.build_parser().parse_args(["--data", str(synth_h5), "--out", str(tmp_path / "b.npz"), *extra]))
+    assert not list(tmp_path.glob("b*"))
+

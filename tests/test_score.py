@@ -1,4 +1,5 @@
-"""Stage 04: GiB's Eq. 4-6 and Eq. 2, the baselines' masks, detection metrics."""
+"""Stage 04: GiB's Eq. 4-6 and Eq. 2, the baselines' masks, 04's main and flags (gib/scoring.py: test_scoring.py,
+gib/detection.py: test_detection.py)."""
 import numpy as np
 import pytest
 from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
@@ -547,3 +548,43 @@ def test_rho_rule_otsu_through_main(score, pipeline, monkeypatch):
     assert int(lm["rho"]) == expect and "rho rule otsu" in str(lm["scoring"])
     with pytest.raises(UserError, match="--rho-rule otsu sets rho under --rho auto"):
         run(score, pipeline, "gib", 3, "--rho-rule", "otsu")
+
+
+def test_pool_runs_of_other_settings_are_refused(tmp_path):
+    """--bed-pool pools runs that differ in their seed only: a stale bed_s1 of another --m is refused."""
+    import torch
+
+    from gib.score_cli import check_same_settings
+
+    base = dict(m=0.3, epochs=600, seed=0, out="data/bed.npz", data="d.hdf5", figures="figures", threads=1)
+    torch.save({"args": base}, tmp_path / "bed.pt")
+    torch.save({"args": {**base, "seed": 1, "out": "data/bed_s1.npz", "pool_seeds": []}}, tmp_path / "bed_s1.pt")
+    torch.save({"args": {**base, "seed": 2, "m": 0.5}}, tmp_path / "bed_s2.pt")
+    check_same_settings(tmp_path / "bed.npz", tmp_path / "bed_s1.npz")         # only the seed and paths differ
+    with pytest.raises(UserError, match="bed_s2.npz was trained with other settings .*m 0.5 vs 0.3"):
+        check_same_settings(tmp_path / "bed.npz", tmp_path / "bed_s2.npz")
+    check_same_settings(tmp_path / "bed.npz", tmp_path / "none.npz")           # no checkpoint: nothing to compare
+
+
+def test_no_flags_builds_the_mask_of_makes_explicit_crowd_flags(score, pipeline, tmp_path, monkeypatch):
+    """`python 04_score.py` in a folder with data/ from 01-03 and 02's three BED runs builds the same mask
+    as the crowd's choices spelt out (robust scoring, the two pool runs, rho by Otsu's rule)."""
+    import shutil
+
+    work = tmp_path / "work"
+    (work / "data").mkdir(parents=True)
+    shutil.copy(pipeline["h5"], work / "data" / "demos.hdf5")
+    shutil.copy(pipeline["seg"], work / "data" / "segments.npz")
+    for s, name in ((0, "bed.npz"), (1, "bed_s1.npz"), (2, "bed_s2.npz")):
+        synth_bed(work / "data" / "demos.hdf5", work / "data" / name, seed=s)
+    monkeypatch.chdir(work)
+    score.main(score.build_parser().parse_args(["--figures", ""]))
+    score.main(score.build_parser().parse_args([
+        "--scoring", "robust", "--bed-pool", "data/bed_s1.npz", "data/bed_s2.npz", "--rho", "auto", "--rho-rule", "otsu",
+        "--figures", "", "--out", "data/mask_explicit.npz"]))
+    a, b = np.load("data/mask_gib.npz"), np.load("data/mask_explicit.npz")
+    for k in ("beta", "step_weight", "rho", "scoring"):
+        np.testing.assert_array_equal(a[k], b[k])
+    np.testing.assert_array_equal(a["scores"], b["scores"])
+    assert "pooled over 3 BED runs, rho rule otsu" in str(a["scoring"]) and int(a["rho"]) > 0
+

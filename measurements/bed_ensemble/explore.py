@@ -32,7 +32,7 @@ Usage (repository root): .venv/bin/python measurements/bed_ensemble/explore.py F
 import sys
 import numpy as np
 sys.path.insert(0, '.'); sys.path.insert(0, 'measurements/scoring_crowd'); sys.path.insert(0, 'measurements/scoring_robust/explore')
-import variants as V  # noqa: E402  (registers 04_score.py as the module "sc")
+import variants as V  # noqa: E402  (it imports measurements/stage04.py, 04's functions as the module "sc")
 import sc  # noqa: E402
 import common as C  # noqa: E402
 
