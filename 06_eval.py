@@ -293,7 +293,7 @@ def eval_files(folder, pattern, out, fix, name_re=None):
     files = sorted(f for f in d.glob(pattern) if name_re is None or name_re.search(f.name)) if d.is_dir() else []
     if not files:
         raise UserError(f"no {d}/{pattern} found: {fix}")
-    check_paths({f.name: f for f in files}, {"--out": out})
+    check_paths({f.name: f for f in files}, {"--out (a figure)": out})
     return files, out
 
 

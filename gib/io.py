@@ -196,9 +196,23 @@ def check_paths(inputs: dict, outputs: dict) -> dict:
             if _same_file(outs[labels[a]], outs[labels[b]]):
                 raise UserError(f"{labels[a]} and {labels[b]} are the same file {outs[labels[a]]}: "
                                 "give them different paths")
-    for o in outs.values():
+    for label, o in outs.items():
+        if "figure" in label.lower():
+            check_figure_format(label, o)
         check_writable(o)
     return outs
+
+
+FIGURE_FORMATS = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
+
+
+def check_figure_format(label, path) -> Path:
+    """Before any work: a figure path ends in a format matplotlib writes (else one line, nothing written)."""
+    p = Path(path)
+    if p.suffix.lower() not in FIGURE_FORMATS:
+        raise UserError(f"{label} {p}: matplotlib cannot write a {p.suffix or 'suffix-less'} figure; "
+                        f"end it in {', '.join(FIGURE_FORMATS[:3])} or another of {' '.join(FIGURE_FORMATS[3:])}")
+    return p
 
 
 def _non_finite(x):

@@ -112,3 +112,17 @@ def test_signal_bounds_tile_and_match_the_first_rise():
 def test_atomic_write_has_umask_permissions(tmp_path):
     p = io.save_npz(tmp_path / "b.npz", x=np.zeros(1))
     assert (p.stat().st_mode & 0o777) == (0o666 & ~io._UMASK)
+
+
+def test_a_figure_path_matplotlib_cannot_write_is_refused_before_any_work(tmp_path, stage):
+    """check_paths refuses a figure whose format matplotlib cannot write (03, 06 --summarize used to write
+    their table first, then fail in savefig); 06 --summarize leaves no table.md behind."""
+    with pytest.raises(io.UserError, match="matplotlib cannot write a .txt figure"):
+        io.check_paths({}, {"--figure": tmp_path / "s.txt"})
+    assert io.check_paths({}, {"--figure": tmp_path / "s.PDF", "--out": tmp_path / "x.txt"})
+    ev = stage("06_eval")
+    (tmp_path / "res").mkdir()
+    (tmp_path / "res" / "eval_gib_s0.json").write_text("{}")
+    with pytest.raises(io.UserError, match="matplotlib cannot write"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "res"), "--figure", str(tmp_path / "s.txt")]))
+    assert not (tmp_path / "res" / "table.md").exists()
