@@ -37,7 +37,6 @@ Examples:
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import time
 from pathlib import Path
@@ -48,8 +47,8 @@ import torch
 from gib.diffusion import flat_obs
 from gib.progress import progress_bar
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
-from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, load_detect_report, require_file,
-                    require_finite, run_cli, save_json)
+from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, is_number, load_detect_report, read_json,
+                    require_file, require_finite, run_cli, save_json)
 
 EVAL_SEED_BASE = 10_000
 DEFAULT_POLICY = "runs/policy_gib_s0.pt"   # 05_train_policy.py's default --out
@@ -272,15 +271,32 @@ def evaluate(args):
 # summary table (Table II analogue) and figures
 # ----------------------------------------------------------------------------
 def load_results(files):
+    """The evaluation JSONs, each checked field by field (types, ranges, no NaN) before any summary is written."""
     rows = []
+    keys = ("subtask_success", "full_task_success", "episodes", "seed", "mask_method")
     for f in files:
         try:
-            keys = ("subtask_success", "full_task_success", "episodes", "seed", "mask_method")
-            r = json.loads(Path(f).read_text())
+            r = read_json(f)
             if not isinstance(r, dict) or not all(k in r for k in keys):
                 raise KeyError
-        except (json.JSONDecodeError, KeyError, UnicodeDecodeError, OSError):
-            raise UserError(f"{f} is not an evaluation of 06_eval.py (needs {list(keys)}): rerun 06_eval.py --policy ...") from None
+        except (ValueError, KeyError, UnicodeDecodeError, OSError):
+            raise UserError(f"{f} is not an evaluation of 06_eval.py (needs {list(keys)}, finite numbers): "
+                            "rerun 06_eval.py --policy ...") from None
+        rate = lambda v: is_number(v) and 0 <= v <= 1   # noqa: E731
+        n = r["episodes"]
+        bad = ("full_task_success" if not rate(r["full_task_success"]) else
+               "subtask_success" if not (isinstance(r["subtask_success"], list) and r["subtask_success"]
+                                         and all(rate(v) for v in r["subtask_success"])) else
+               "episodes" if not (isinstance(n, int) and not isinstance(n, bool) and n > 0) else
+               "seed" if not (isinstance(r["seed"], int) and not isinstance(r["seed"], bool)) else
+               "mask_method" if not isinstance(r["mask_method"], str) else
+               "episode_full_task" if r.get("episode_full_task") is not None and not (
+                   isinstance(r["episode_full_task"], list) and len(r["episode_full_task"]) == n
+                   and all(v in (0, 1) and not isinstance(v, bool) for v in r["episode_full_task"])) else
+               "train_steps" if "train_steps" in r and not (isinstance(r["train_steps"], int)
+                                                            and not isinstance(r["train_steps"], bool)) else None)
+        if bad:
+            raise UserError(f"{f}: {bad} is {r[bad]!r}, not what 06_eval.py writes: rerun 06_eval.py --policy ...")
         r["_file"] = str(f)
         rows.append(r)
     return rows

@@ -56,14 +56,21 @@ def load_detect_report(path, method: str, need=()) -> dict:
     path = Path(path)
     fix = f"rerun 04_score.py --method {method}"
     try:
-        r = json.loads(path.read_text())
+        r = read_json(path)
     except (OSError, ValueError) as e:
-        raise UserError(f"{path}: not a detection JSON ({e.__class__.__name__}): {fix}") from None
+        raise UserError(f"{path}: not a detection JSON ({e.__class__.__name__}: {e}): {fix}") from None
     per = r.get("recall_per_error_kind", {}) if isinstance(r, dict) else None
     if (not isinstance(per, dict) or any(k not in r for k in need)
             or any(not isinstance(v, dict) or not {"removed", "total"} <= set(v) for v in per.values())):
         raise UserError(f"{path}: not a detection JSON of 04_score.py"
                         + (f" (needs {', '.join(need)})" if need else "") + f": {fix}")
+    for key in ("auroc", "precision_at_rho", "recall_at_rho"):   # a rate in [0, 1], or null where undefined
+        v = r.get(key)
+        if v is not None and not (is_number(v) and 0 <= v <= 1):
+            raise UserError(f"{path}: {key} is {v!r}, not a rate in [0, 1] or null: {fix}")
+    for key in ("rho", "n_removed", "n_labelled", "n_bad"):
+        if key in r and not (isinstance(r[key], int) and not isinstance(r[key], bool) and r[key] >= 0):
+            raise UserError(f"{path}: {key} is {r[key]!r}, not a count: {fix}")
     mask_path = path.parent / r.get("mask", f"mask_{method}.npz")
     if "beta_sha256" in r and mask_path.is_file():
         try:
@@ -74,6 +81,20 @@ def load_detect_report(path, method: str, need=()) -> dict:
         if not same:
             raise UserError(f"{path} does not describe {mask_path} (another run's beta): {fix}")
     return r
+
+
+def _refuse_constant(name):
+    raise ValueError(f"{name} is not a finite number")
+
+
+def read_json(path):
+    """json.loads of a file, refusing NaN and Infinity (which Python's json accepts by default)."""
+    return json.loads(Path(path).read_text(), parse_constant=_refuse_constant)
+
+
+def is_number(v) -> bool:
+    """A finite int or float, not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def is_lay(operator) -> bool:

@@ -126,3 +126,39 @@ def test_a_figure_path_matplotlib_cannot_write_is_refused_before_any_work(tmp_pa
     with pytest.raises(io.UserError, match="matplotlib cannot write"):
         ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "res"), "--figure", str(tmp_path / "s.txt")]))
     assert not (tmp_path / "res" / "table.md").exists()
+
+
+@pytest.mark.parametrize("field,value", [("full_task_success", "NaN"), ("full_task_success", '"high"'),
+                                         ("full_task_success", "1.5"), ("episodes", "null"), ("subtask_success", "0.5")])
+def test_a_summary_refuses_a_malformed_or_non_finite_evaluation_and_keeps_the_old_one(tmp_path, stage, field, value):
+    """06 --summarize refuses an eval JSON with NaN, a string, an out-of-range rate or a wrong type in a field
+    (in one line naming the file and field), and leaves the previous table.md and figure as they were."""
+    import json
+
+    ev = stage("06_eval")
+    d = tmp_path / "res"
+    d.mkdir()
+    good = dict(subtask_success=[1.0, 0.5, 0.5], full_task_success=0.5, episodes=2, seed=0, mask_method="gib",
+                episode_full_task=[1, 0], episode_subtasks=[[1, 1, 1], [1, 0, 0]], episode_env_seeds=[10000, 10001])
+    text = json.dumps(good)
+    (d / "eval_gib_s0.json").write_text(text.replace(f'"{field}": {json.dumps(good[field])}', f'"{field}": {value}'))
+    (d / "table.md").write_text("the old table\n")
+    with pytest.raises(io.UserError, match=f"eval_gib_s0.json.*(not an evaluation|{field})"):
+        ev.main(ev.build_parser().parse_args(["--summarize", str(d), "--figure", str(tmp_path / "s.png")]))
+    assert (d / "table.md").read_text() == "the old table\n" and not (tmp_path / "s.png").exists()
+
+
+def test_a_detection_summary_refuses_nan_and_keeps_the_old_one(tmp_path, stage):
+    score = stage("04_score")
+    d = tmp_path / "data"
+    d.mkdir()
+    (d / "detect_gib.json").write_text('{"rho": 3, "auroc": NaN, "precision_at_rho": 0.5, "recall_at_rho": 0.5, '
+                                       '"n_removed": 3, "n_labelled": 9, "n_bad": 4, "recall_per_error_kind": {}}')
+    (d / "detection.md").write_text("the old table\n")
+    with pytest.raises(io.UserError, match="detect_gib.json: not a detection JSON .*NaN is not a finite number"):
+        score.main(score.build_parser().parse_args(["--summarize", str(d)]))
+    (d / "detect_gib.json").write_text('{"rho": "five", "auroc": 0.9, "precision_at_rho": 0.5, "recall_at_rho": 0.5, '
+                                       '"n_removed": 3, "n_labelled": 9, "n_bad": 4, "recall_per_error_kind": {}}')
+    with pytest.raises(io.UserError, match="rho is 'five', not a count"):
+        score.main(score.build_parser().parse_args(["--summarize", str(d)]))
+    assert (d / "detection.md").read_text() == "the old table\n"
