@@ -78,6 +78,9 @@ def check_args(args):
         raise UserError(f"--lr {args.lr} must be a positive number")
     if not args.down_dims or min(args.down_dims) < 1:
         raise UserError(f"--down-dims {args.down_dims} must be positive channel widths")
+    if args.denoiser == "unet" and any(w % DEFAULTS.n_groups for w in args.down_dims):
+        raise UserError(f"--down-dims {' '.join(map(str, args.down_dims))}: the U-Net's GroupNorm needs every width "
+                        f"divisible by {DEFAULTS.n_groups} (e.g. 32 64 128)")
 
 
 # ----------------------------------------------------------------------------

@@ -124,6 +124,7 @@ def test_both_denoisers_train_and_reload(stage, synth_h5, tmp_path, denoiser):
     (["--batch-size", "0"], "--batch-size 0 must be at least 1"),
     (["--lr", "-1"], "--lr -1.0 must be a positive number"),
     (["--down-dims", "0"], "--down-dims .0. must be positive"),
+    (["--denoiser", "unet", "--down-dims", "3"], "GroupNorm needs every width divisible by 8"),
     (["--width", "0"], "--width 0 must be at least 1"),
     (["--device", "tpu"], "--device 'tpu': use auto, cpu or cuda"),
 ])
