@@ -53,8 +53,12 @@ def load_inputs(args) -> Inputs:
     bed = load_bed_run(args.bed, args.data, names, ends)
     seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
     check_demo_names(names, seg["demo_names"], args.data, args.segments)
-    B = np.asarray(seg["bounds"], dtype=np.int64)
-    N, k = len(T), int(seg["k"])
+    k_field, bounds = np.asarray(seg["k"]), np.asarray(seg["bounds"])
+    if k_field.shape != () or k_field.dtype.kind not in "iu" or int(k_field) < 1 or bounds.dtype.kind not in "iu":
+        raise UserError(f"{args.segments}: k must be a positive integer and bounds integers (k is {k_field!r}): "
+                        "rerun 03_segment.py")
+    B = bounds.astype(np.int64)
+    N, k = len(T), int(k_field)
     if B.shape != (N, k, 2):
         raise UserError(f"{args.segments} bounds have shape {B.shape}, expected ({N}, {k}, 2): rerun 03_segment.py")
     for i, n in enumerate(names):
@@ -77,6 +81,9 @@ def load_bed_run(path, data_path, names, ends) -> dict:
     """One 02_bed.py run (--bed or a --bed-pool member), checked against the demos of data_path."""
     bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
     check_bed_pair_of(path, bed)
+    if bed["z"].ndim != 2 or bed["z"].dtype.kind != "f" or bed["w"].ndim != 1 or bed["w_binary"].ndim != 1:
+        raise UserError(f"{path}: z must be (steps, latent size) floats and w, w_binary one per demo "
+                        f"(z has shape {bed['z'].shape}): rerun 02_bed.py")
     if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
         raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
     check_demo_names(names, bed["demo_names"], data_path, path)

@@ -588,3 +588,16 @@ def test_no_flags_builds_the_mask_of_makes_explicit_crowd_flags(score, pipeline,
     np.testing.assert_array_equal(a["scores"], b["scores"])
     assert "pooled over 3 BED runs, rho rule otsu" in str(a["scoring"]) and int(a["rho"]) > 0
 
+
+
+def test_malformed_fields_of_segments_and_bed_are_one_line_errors(score, pipeline):
+    """k = "three" in segments.npz or a 1-D z in bed.npz: a one-line error naming the file and field, no mask."""
+    seg, bed = dict(np.load(pipeline["seg"])), dict(np.load(pipeline["bed"]))
+    save_npz(pipeline["seg"], **{**seg, "k": np.array("three")})
+    with pytest.raises(UserError, match="seg.npz: k must be a positive integer"):
+        run(score, pipeline, "all", 0)
+    save_npz(pipeline["seg"], **seg)
+    save_npz(pipeline["bed"], **{**bed, "z": bed["z"][:, 0]})
+    with pytest.raises(UserError, match="bed.npz: z must be .steps, latent size. floats"):
+        run(score, pipeline, "all", 0)
+    assert not (pipeline["tmp"] / "mask_all.npz").exists()
