@@ -217,6 +217,9 @@ def evaluate(args):
 
     require_file(args.policy, "05_train_policy.py")
     check_paths({"--policy": args.policy}, {"--out": args.out, "--video": args.video})
+    if args.out and Path(args.out).suffix != ".json":
+        raise UserError(f"--out {args.out}: an evaluation is a .json file (a figure's path goes with --summarize, "
+                        "--rho-sweep or --learning-curve)")
     if args.episodes < 1:
         raise UserError(f"--episodes {args.episodes} must be at least 1")
     if args.max_steps is not None and args.max_steps < 1:
@@ -560,9 +563,6 @@ def main(args):
         raise UserError("give one of --policy (evaluate), --summarize DIR, --rho-sweep DIR or --learning-curve DIR")
     if sum(modes) == 0:  # no mode: evaluate 05's default policy
         args.policy = DEFAULT_POLICY
-    if args.policy and args.out and Path(args.out).suffix != ".json":
-        raise UserError(f"--out {args.out}: an evaluation is a .json file (a figure's path goes with --summarize, "
-                        "--rho-sweep or --learning-curve)")
     if args.learning_curve:
         return learning_curve(args)
     if args.summarize:

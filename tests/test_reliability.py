@@ -29,7 +29,7 @@ from gib import io
 pytestmark = pytest.mark.usefixtures("torch_one_thread")
 
 FAST_BED = ["--epochs", "6", "--warmup", "2", "--steps-per-demo", "4", "--path-len", "8", "--latent-dim", "8",
-            "--figures", ""]
+            "--figures", "", "--pool-seeds"]   # one BED run (02's default also trains --pool-seeds 1 2)
 FAST_POLICY = ["--steps", "2", "--width", "32", "--depth", "1", "--batch-size", "16", "--threads", "1",
                "--warmup", "0", "--device", "cpu"]
 
@@ -357,6 +357,8 @@ HUNT_CASES = [
     ("05-out-is-mask", "05_train_policy.py", nothing, [*TRAIN, "--out", "mask.npz"], "is also the input --mask"),
     ("06-video-is-policy", "06_eval.py", nothing, ["--policy", "policy.pt", "--out", "e.json", "--video", "policy.pt"],
      "--video policy.pt is also the input --policy"),
+    ("06-out-is-a-figure", "06_eval.py", nothing, ["--policy", "policy.pt", "--out", "e.png"],
+     "an evaluation is a .json file"),
     ("06-video-is-out", "06_eval.py", nothing, ["--policy", "policy.pt", "--out", "e.gif", "--video", "e.gif"],
      "are the same file"),
     ("01-out-is-figure", "01_collect.py", nothing, ["--out", "f/collect_paths.png", "--figures", "f"],
