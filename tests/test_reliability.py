@@ -192,7 +192,7 @@ def nothing(ws):
 
 
 D = ["--data", "demos.hdf5"]
-SCORE = ["--data", "demos.hdf5", "--bed", "bed.npz", "--segments", "seg.npz", "--figures", ""]
+SCORE = ["--data", "demos.hdf5", "--bed", "bed.npz", "--segments", "seg.npz", "--figures", "", "--bed-pool", "none"]
 TRAIN = ["--data", "demos.hdf5", "--mask", "mask.npz", *FAST_POLICY]
 
 # (id, script, spoiler, argv, expected part of the one-line message)
@@ -389,7 +389,7 @@ HUNT_CASES = [
     ("03-empty-subtask-names", "03_segment.py", empty_subtask_names, [*D, "--out", "seg.npz", "--figure", ""],
      "at least one"),
     ("04-truncated-hdf5", "04_score.py", truncated, ["--data", "trunc.hdf5", "--bed", "bed.npz", "--segments", "seg.npz",
-                                                     "--rho", "0", "--out", "mask.npz", "--figures", ""], "trunc.hdf5"),
+                                                     "--rho", "0", "--out", "mask.npz", "--figures", "", "--bed-pool", "none"], "trunc.hdf5"),
     ("05-mask-junk", "05_train_policy.py", mask_is_junk, [*TRAIN, "--out", "policy.pt"], "is not a readable .npz"),
     ("06-policy-junk", "06_eval.py", policy_is_junk, ["--policy", "policy.pt", "--out", "e.json"],
      "is not a checkpoint of 05_train_policy.py"),
