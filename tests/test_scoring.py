@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
 
 from gib import scoring
-from test_score import lfr, oos, pipeline, pool_scores, run, score  # noqa: F401  (fixtures and 04's adapters)
+from test_score import lfr, oos, pool_scores, score  # noqa: F401  (the score fixture and 04's adapters)
 
 def test_label_free_rho_matches_an_independent_computation(score):
     """--rho auto: leave-one-out Eq. 4-6 scores of the w = 1 demos -> median + 3 MAD per subtask ->
