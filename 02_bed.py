@@ -49,8 +49,8 @@ import numpy as np
 import torch
 from gib.progress import progress_bar
 
-from gib.io import (IMAGE_KEYS, LOWDIM_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
-                    load_demos, obs_keys_of, require_file, require_finite, run_cli, save_npz, save_torch,
+from gib.io import (IMAGE_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
+                    describe_keys, load_demos, lowdim_keys, require_file, require_finite, run_cli, save_npz, save_torch,
                     seed_everything)
 from gib.scoring import POOL_SEEDS, bed_run_path
 from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
@@ -62,7 +62,8 @@ from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardise
 # visit nominal STATES; only their motion is off. Chosen on held-out collections (01_collect.py
 # --seed 1 and 2, never the default data): GiB's subtask AUROC 0.978 -> 0.985 and 0.961 -> 0.975.
 # `--delta-keys` with no keys gives the paper's states-only encoder.
-DELTA_KEYS = ("robot0_eef_pos", "robot0_gripper_qpos", "object")
+# (object-state is robosuite's name for the object observation that 01 calls object.)
+DELTA_KEYS = ("robot0_eef_pos", "robot0_gripper_qpos", "object", "object-state")
 
 
 
@@ -250,24 +251,27 @@ def embed_all(phi, embedder, data, batch=2048):
 # ----------------------------------------------------------------------------
 # the data: every step of every demo, concatenated (demo i is rows starts[i]:ends[i])
 # ----------------------------------------------------------------------------
-def choose_obs_keys(path, mode):
-    available = obs_keys_of(path)
-    lowdim = [k for k in LOWDIM_KEYS if k in available]
-    images = [k for k in IMAGE_KEYS if k in available] if mode == "auto" else []
-    if not lowdim and not images:
-        raise UserError(f"{path}: obs has none of {LOWDIM_KEYS + IMAGE_KEYS}; available: {available}")
-    return lowdim, images
+def choose_obs_keys(path, mode, obs_keys=None):
+    """The low-dim keys (--obs-keys, or every one of the file: gib.io.lowdim_keys) and the cameras phi sees,
+    and what is left out: printed, never dropped silently."""
+    lowdim, left_out = lowdim_keys(path, obs_keys)
+    images = [k for k in IMAGE_KEYS if k in left_out] if mode == "auto" else []
+    left_out = {k: w for k, w in left_out.items() if k not in images}
+    if mode != "auto":
+        left_out.update({k: "a camera; --obs lowdim" for k in IMAGE_KEYS if k in left_out})
+    return lowdim, images, left_out
 
 
-def load_dataset(path, mode, delta_keys=None):
+def load_dataset(path, mode, delta_keys=None, obs_keys=None):
     """Every step of every demo, concatenated. delta_keys None: those of DELTA_KEYS present."""
-    lowdim, images = choose_obs_keys(path, mode)
+    lowdim, images, left_out = choose_obs_keys(path, mode, obs_keys)
     D = load_demos(path, obs_keys=lowdim + images)
     demos = D["demos"]
     lengths = [len(d["actions"]) for d in demos]
     if min(lengths) < 1:
         raise UserError(f"{path}: a demo has no steps; rerun 01_collect.py")
-    obs = {k: np.concatenate([d["obs"][k] for d in demos]) for k in lowdim + images}
+    obs = {k: np.concatenate([d["obs"][k] for d in demos]).reshape(sum(lengths), -1) if k in lowdim
+           else np.concatenate([d["obs"][k] for d in demos]) for k in lowdim + images}
     if delta_keys is None:
         delta_keys = [k for k in DELTA_KEYS if k in lowdim]
     unknown = [k for k in delta_keys if k not in lowdim]
@@ -275,9 +279,10 @@ def load_dataset(path, mode, delta_keys=None):
         raise UserError(f"--delta-keys {' '.join(unknown)}: not among the low-dim obs of {path} ({lowdim})")
     ends = episode_ends(lengths)
     obs = with_deltas(obs, delta_keys, ends)
+    used = describe_keys(lowdim, left_out)
     lowdim = lowdim + [k + DELTA_SUFFIX for k in delta_keys]
     return dict(
-        names=D["demo_names"], obs=obs, lowdim=lowdim, images=images, delta_keys=list(delta_keys),
+        names=D["demo_names"], obs=obs, lowdim=lowdim, images=images, delta_keys=list(delta_keys), used=used,
         actions=np.concatenate([d["actions"] for d in demos]).astype(np.float32),
         ends=ends, lengths=np.array(lengths),
         operator=[d["operator"] for d in demos],
@@ -386,6 +391,9 @@ def build_parser():
                    help="torch CPU threads; the networks are small, so 1 is usually fastest")
     g.add_argument("--obs", choices=["auto", "lowdim"], default="auto",
                    help="auto: low-dim keys plus every camera in the file; lowdim: ignore cameras")
+    g.add_argument("--obs-keys", nargs="+", default=None, metavar="KEY",
+                   help="the low-dim obs keys phi sees; default: every low-dim key of the file (01's five, or e.g. "
+                        "a robosuite file's own), printed with those left out")
     g.add_argument("--delta-keys", nargs="*", default=None, metavar="KEY",
                    help="low-dim keys whose step-to-step change s_t - s_{t-1} phi also sees; None (the default): "
                         f"those of {' '.join(DELTA_KEYS)} in the file; the flag with no keys: the paper's "
@@ -469,9 +477,10 @@ def main(args):
                                         "--figures bed_loss.png": figs and figs / "bed_loss.png"})
     torch.set_num_threads(args.threads)
 
-    data = load_dataset(args.data, args.obs, args.delta_keys)
+    data = load_dataset(args.data, args.obs, args.delta_keys, args.obs_keys)
     N = len(data["names"])
-    print(f"{args.data}: {N} demos, {len(data['actions'])} steps; low-dim {data['lowdim']}, cameras {data['images']}")
+    print(f"{args.data}: {N} demos, {len(data['actions'])} steps, actions {data['actions'].shape[1]}-D; {data['used']}; "
+          f"cameras {data['images'] or 'none'}; phi's inputs {data['lowdim']}")
     first = args.seed
     metrics = None
     for s, out in runs:

@@ -1,4 +1,4 @@
-"""Stage 03: split every demonstration into its k subtasks (pick, place, close).
+"""Stage 03: split every demonstration into its k subtasks (the drawer task's pick, place, close).
 
 Paper: section "Identifying Good Subtasks in Demonstrations", paragraph
 "Subtask segmentation". GiB scores subtasks, so each trajectory tau_i is cut into
@@ -17,6 +17,8 @@ exceeding a height threshold". Both are here:
       close is the rest of the demo, if the fingers close again after that release
             (the push); a demo that ends with the fingers open after the release gave
             up before close: its tail stays in place and close is absent.
+  (k = 2, e.g. robosuite's PickPlaceCan with --subtasks pick place: pick as above, place the rest.)
+  --source file --bounds CSV    boundaries you already have: a CSV `demo,subtask,start,end`
   --source env                  the simulator's subtask signals stored in the HDF5
       (datagen_info/subtask_term_signals, as MimicGen gives them): subtask j ends
       one step after its signal first turns 1 (searching from the end of j-1), the
@@ -31,7 +33,10 @@ them (mean absolute error in steps, per subtask and per error kind), printed and
 drawn in figures/segments.png. The paper's Limitations warn that retries break a
 heuristic segmenter; the per-error-kind table measures where it does.
 
-Reads:  data/demos.hdf5 (01_collect.py)
+The subtasks' number and names come from --subtasks, else the HDF5's data.attrs['subtask_names'],
+else the drawer task's three.
+
+Reads:  data/demos.hdf5 (01_collect.py, or any robomimic-layout file), --bounds CSV (--source file)
 Writes: data/segments.npz  demo_names (N,) str, bounds (N, k, 2) int64 [start, end),
                            k (int), subtask_names (k,) str
         figures/segments.png
@@ -82,11 +87,12 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
               the env signals, but for a demo that ends holding the broccoli in the drawer).
               close_rule="rest" is the first script instead: close is always the rest, so
               such a demo gets a close "stub" of the few steps after its release.
-    Written for the k = 3 drawer task; other tasks need their own cues.
+    k = 2 (a pick-and-place task, e.g. robosuite's PickPlaceCan): pick as above, place the rest.
+    Written for these two shapes of task; others need their own cues (--source file or env).
     """
-    if k != 3:
-        raise UserError(f"the heuristic segmenter is written for the 3-subtask drawer task, not k={k}: "
-                        "use --source env")
+    if k not in (2, 3):
+        raise UserError(f"the heuristic segmenter knows pick-place (k=2) and pick-place-close (k=3), not k={k}: "
+                        "use --source file (your own bounds) or --source env")
     T = len(width)
     z = np.asarray(eef_pos, dtype=np.float64)[:, 2]
     held = (np.asarray(width) < open_width) & (np.asarray(width) > empty_width)
@@ -105,6 +111,9 @@ def heuristic_bounds(eef_pos, width, open_width, empty_width, lift, k=3, place_r
     pick_end = lifts[0][0] + 1
     bounds[0] = (0, pick_end)
     if pick_end >= T:
+        return bounds
+    if k == 2:
+        bounds[1] = (pick_end, T)
         return bounds
     release = lifts[-1][1] if place_rule == "last_lift" else lifts[0][1]
     place_end = min(release + 1, T)
@@ -134,6 +143,54 @@ def estimate_widths(widths, open_frac, empty_width):
         full = float(np.percentile(allw, 99))
         empty_width = lo + 0.1 * (full - lo) if typical_closed - lo > 0.2 * (full - lo) else -np.inf
     return open_width, empty_width
+
+
+# ----------------------------------------------------------------------------
+# boundaries the user already has: --source file
+# ----------------------------------------------------------------------------
+def read_bounds_file(path, names, lengths, subtask_names) -> np.ndarray:
+    """bounds (N, k, 2) from a CSV with the header `demo,subtask,start,end`, one row per (demo, subtask):
+    start and end are steps [start, end) inside the demo. A subtask without a row is absent
+    (start == end == T); the rows of a demo must tile its steps (checked by main)."""
+    import csv
+
+    index = {n: i for i, n in enumerate(names)}
+    col = {n: j for j, n in enumerate(subtask_names)}
+    bounds = np.stack([np.full((len(subtask_names), 2), t, dtype=np.int64) for t in lengths])
+    seen = set()
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as e:
+        raise UserError(f"--bounds {path} cannot be read ({e.__class__.__name__}): give a CSV of demo,subtask,start,end")
+    if not rows or [c.strip() for c in rows[0]] != ["demo", "subtask", "start", "end"]:
+        raise UserError(f"--bounds {path}: the first line must be the header demo,subtask,start,end")
+    for line, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        where = f"--bounds {path} line {line}"
+        if len(row) != 4:
+            raise UserError(f"{where}: {len(row)} fields, expected 4 (demo,subtask,start,end)")
+        demo, sub, a, b = (c.strip() for c in row)
+        if demo not in index:
+            raise UserError(f"{where}: demo {demo!r} is not in the HDF5 (its demos: {names[0]} ...)")
+        if sub not in col:
+            raise UserError(f"{where}: subtask {sub!r} is not one of {' '.join(subtask_names)} (--subtasks)")
+        if (demo, sub) in seen:
+            raise UserError(f"{where}: {demo} {sub} is given twice")
+        seen.add((demo, sub))
+        try:
+            a, b = int(a), int(b)
+        except ValueError:
+            raise UserError(f"{where}: start and end must be integers, not {a!r}, {b!r}") from None
+        i = index[demo]
+        if not 0 <= a <= b <= lengths[i]:
+            raise UserError(f"{where}: [{a}, {b}) is not inside {demo}'s {lengths[i]} steps")
+        bounds[i, col[sub]] = (a, b)
+    missing = [n for i, n in enumerate(names) if not any((n, s) in seen for s in subtask_names)]
+    if missing:
+        raise UserError(f"--bounds {path} has no row for {len(missing)} demos ({missing[0]} ...): give every demo's subtasks")
+    return bounds
 
 
 # ----------------------------------------------------------------------------
@@ -207,8 +264,15 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
     p.add_argument("--out", default="data/segments.npz", help="output segments artifact")
-    p.add_argument("--source", default="heuristic", choices=["heuristic", "env"],
-                   help="heuristic: gripper and end-effector-height cues only; env: the HDF5's subtask signals")
+    p.add_argument("--source", default="heuristic", choices=["heuristic", "env", "file"],
+                   help="heuristic: gripper and end-effector-height cues only; env: the HDF5's subtask signals; "
+                        "file: your own boundaries (--bounds)")
+    p.add_argument("--subtasks", nargs="+", default=None, metavar="NAME",
+                   help="the task's subtasks in order; default: the HDF5's data.attrs['subtask_names'], else the "
+                        "drawer task's pick place close (the heuristic knows 2: pick place, and 3)")
+    p.add_argument("--bounds", default=None, metavar="CSV",
+                   help="--source file: a CSV with the header demo,subtask,start,end (steps [start, end) per "
+                        "demo and subtask; a subtask without a row is absent)")
     p.add_argument("--lift", type=float, default=0.03,
                    help="heuristic: metres the end effector must rise, gripper closed on the object, to end 'pick'")
     p.add_argument("--open-frac", type=float, default=0.8,
@@ -232,9 +296,18 @@ def main(args):
     check_range("open_frac", args.open_frac, 0.0, 1.0, lo_open=True, hi_open=True)
     if args.empty_width != -1.0:
         check_range("empty_width", args.empty_width, 0.0, what="metres, or -1 to estimate it")
-    check_paths({"--data": args.data}, {"--out": args.out, "--figure": args.figure})
-    D = load_demos(args.data, obs_keys=["robot0_eef_pos", "robot0_gripper_qpos"], made_by=MADE_BY)
-    names, demos, subtask_names = D["demo_names"], D["demos"], list(D["subtask_names"])
+    if (args.source == "file") != (args.bounds is not None):
+        raise UserError("--bounds CSV goes with --source file (and --source file needs --bounds)")
+    if args.subtasks is not None and len(set(args.subtasks)) != len(args.subtasks):
+        raise UserError(f"--subtasks {' '.join(args.subtasks)}: the names must differ")
+    check_paths({"--data": args.data, "--bounds": args.bounds}, {"--out": args.out, "--figure": args.figure})
+    cues = [] if args.source == "file" else ["robot0_eef_pos", "robot0_gripper_qpos"]
+    D = load_demos(args.data, obs_keys=cues, made_by=MADE_BY)
+    names, demos = D["demo_names"], D["demos"]
+    subtask_names = list(args.subtasks or D["subtask_names"])
+    if args.subtasks is None and not D["has_subtask_names"]:
+        print(f"note: {args.data} names no subtasks (data.attrs['subtask_names']): using the drawer task's "
+              f"{' '.join(subtask_names)}; pass --subtasks for another task")
     k, N = len(subtask_names), len(names)
     T = [len(d["actions"]) for d in demos]
     have_signals = all(all(s in d["signals"] for s in subtask_names) for d in demos)
@@ -242,19 +315,24 @@ def main(args):
         raise UserError(f"{args.data} has no datagen_info/subtask_term_signals for {subtask_names}: "
                         "use --source heuristic")
 
-    widths = [gripper_width(d["obs"]["robot0_gripper_qpos"]) for d in demos]
-    open_width, empty_width = estimate_widths(widths, args.open_frac, args.empty_width)
+    if args.source == "file":
+        widths, open_width, empty_width = None, float("nan"), float("nan")
+    else:
+        widths = [gripper_width(d["obs"]["robot0_gripper_qpos"]) for d in demos]
+        open_width, empty_width = estimate_widths(widths, args.open_frac, args.empty_width)
     alt_rule = "first_release" if args.place_rule == "last_lift" else "last_lift"
 
     def heuristic(rule):
         return np.stack([heuristic_bounds(d["obs"]["robot0_eef_pos"], w, open_width, empty_width, args.lift, k, rule,
                                           args.close_rule) for d, w in zip(demos, widths)])
-    hb = heuristic(args.place_rule) if k == 3 else None
+    if args.source == "heuristic" and k not in (2, 3):
+        raise UserError(f"the heuristic segmenter knows pick-place (k=2) and pick-place-close (k=3), not k={k} "
+                        f"({' '.join(subtask_names)}): use --source file (your own bounds) or --source env")
+    hb = heuristic(args.place_rule) if args.source != "file" and k in (2, 3) else None
     eb = np.stack([signal_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
-    bounds = hb if args.source == "heuristic" else eb
-    if bounds is None:
-        raise UserError(f"the heuristic segmenter is written for the 3-subtask drawer task, not k={k}: "
-                        "use --source env")
+    bounds = {"heuristic": hb, "env": eb}.get(args.source)
+    if args.source == "file":
+        bounds = read_bounds_file(args.bounds, names, T, subtask_names)
 
     # every step in exactly one subtask: the segments tile [0, T)
     for i in range(N):
@@ -263,16 +341,16 @@ def main(args):
                             f"(bounds {bounds[i].tolist()}): check its subtask signals")
 
     present = bounds[:, :, 1] > bounds[:, :, 0]
-    print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}; "
-          f"gripper open >= {open_width:.4f} m, shut-empty <= {empty_width:.4f} m")
+    print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}"
+          + (f"; gripper open >= {open_width:.4f} m, shut-empty <= {empty_width:.4f} m" if widths else ""))
     print("subtasks present: " + ", ".join(f"{n} {int(present[:, j].sum())}/{N}" for j, n in enumerate(subtask_names)))
-    if args.source == "heuristic" and args.close_rule == "reclose":
+    if args.source == "heuristic" and args.close_rule == "reclose" and k == 3:
         placed = present[:, 1]                     # a user's task that pushes with open fingers has no close at all
         if placed.sum() >= 4 and present[placed, 2].mean() < 0.5:
             print(f"note: 'close' is present in only {int(present[placed, 2].sum())} of the {int(placed.sum())} demos "
                   "that reach place: --close-rule reclose expects the fingers to close again for the push; "
                   "if this task closes with open fingers, use --close-rule rest")
-    if hb is not None and eb is not None:
+    if hb is not None and eb is not None and args.source != "file":
         stats = compare(hb, eb)
         groups = demo_groups(demos)
         by_group = boundary_error_by_group(hb, eb, groups)
@@ -284,7 +362,7 @@ def main(args):
             plot_segments(args.figure, names, demos, hb, eb, widths, subtask_names, stats, by_group, by_group_alt,
                           args.place_rule, alt_rule)
             print(f"wrote {args.figure}")
-    elif args.figure:
+    elif args.figure and args.source != "file":
         print("no env signals in the HDF5: nothing to compare the heuristic with, no figure")
 
     save_npz(args.out, demo_names=np.array(names, dtype=str), bounds=bounds.astype(np.int64),

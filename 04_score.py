@@ -35,7 +35,8 @@ step t belongs to.
 Reads:  data/demos.hdf5 (01), data/bed.npz and the pool runs data/bed_s1.npz, data/bed_s2.npz (02),
         data/segments.npz (03)
 Writes: data/mask_<method>.npz (keys in the README's artifact contract), data/detect_<method>.json
-        (where the HDF5 has labels), figures/scores_ranked.png, figures/latent_pca.png,
+        (where the HDF5 has labels), --export HDF5 (the curated data set for any learner: gib/export.py),
+        figures/scores_ranked.png, figures/latent_pca.png,
         figures/mahalanobis_contrast.png and _expert.png (gib)
 
 Example:
@@ -415,6 +416,12 @@ def main(args):
     if metrics is not None:
         save_json(detect_out, metrics)
     print(f"wrote {out}" + (f" and {detect_out}" if metrics is not None else ""))
+    if args.export:   # the curated data set for another learner (gib/export.py; not the paper)
+        from gib.export import export_curated
+
+        c = export_curated(args.data, args.export, x.names, step_weight, x.ends, f"{name} ({out})")
+        print(f"wrote {args.export}: {c['demos']} demos cut from {c['from_demos']} of {N}, {c['steps']} steps "
+              f"(the mask keeps {int((step_weight > 0).sum())}); {args.data} was only read")
     return dict(scores=scores, beta=beta, step_weight=step_weight, d=d, metrics=metrics)
 
 

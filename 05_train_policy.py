@@ -32,7 +32,7 @@ from gib.progress import progress_bar
 
 from gib.diffusion import (EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device,
                            training_step_flops)
-from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, load_demos,
+from gib.io import (UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
                     load_mask, run_cli, save_torch, seed_everything)
 
 # Deviation: the paper trains 200 epochs. 12000 steps of batch 128 (~100 epochs of the default data)
@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=DEFAULTS.width, help="mlp: hidden width")
     p.add_argument("--depth", type=int, default=DEFAULTS.depth, help="mlp: number of residual blocks")
     p.add_argument("--down-dims", type=int, nargs="+", default=list(DEFAULTS.down_dims), help="unet: channel widths")
+    p.add_argument("--obs-keys", nargs="+", default=None, metavar="KEY",
+                   help="the low-dim obs keys the policy sees; default: every low-dim key of --data (01's five)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
     p.add_argument("--threads", type=int, default=2,
                    help="torch CPU threads (results are deterministic for a given --seed and --threads); "
@@ -107,7 +109,9 @@ def window_indices(ends, To: int, Tp: int):
 
 def load_training_data(args):
     mask = load_mask(args.mask)   # every field typed and ranged: step_weight in [0, 1], rho a count, ...
-    D = load_demos(args.data, obs_keys=LOWDIM_KEYS)
+    keys, left_out = lowdim_keys(args.data, args.obs_keys)   # the file's own low-dim keys, or --obs-keys
+    print(f"{args.data}: " + describe_keys(keys, left_out))
+    D = load_demos(args.data, obs_keys=keys)
     check_demo_names(mask["demo_names"], D["demo_names"], args.mask, args.data)
     lengths = np.array([len(d["actions"]) for d in D["demos"]])
     if not np.array_equal(np.asarray(mask["episode_ends"]), np.cumsum(lengths)):
@@ -117,14 +121,12 @@ def load_training_data(args):
         raise UserError(f"{args.mask} step_weight has shape {step_weight.shape}, expected ({lengths.sum()},): rerun 04_score.py")
     if not (step_weight > 0).any():
         raise UserError(f"{args.mask} keeps no step (all beta = 0): lower --rho in 04_score.py")
-    O = np.concatenate([flat_obs(d["obs"], LOWDIM_KEYS, T=len(d["actions"])) for d in D["demos"]])
-    A = np.concatenate([d["actions"] for d in D["demos"]]).astype(np.float32)
-    if A.shape[1] != 7:
-        raise UserError(f"{args.data}: actions have {A.shape[1]} dims, expected 7")
+    O = np.concatenate([flat_obs(d["obs"], keys, T=len(d["actions"])) for d in D["demos"]])
+    A = np.concatenate([d["actions"] for d in D["demos"]]).astype(np.float32)   # the file's action dimension
     # the evaluation step limit: about twice an expert demonstration
     ops = [d["operator"] for d in D["demos"]]
     ref = lengths[[o == "expert" for o in ops]] if "expert" in ops else lengths
-    return dict(O=O, A=A, step_weight=step_weight, ends=np.cumsum(lengths), mask=mask, env_args=D["env_args"],
+    return dict(O=O, A=A, obs_keys=keys, step_weight=step_weight, ends=np.cumsum(lengths), mask=mask, env_args=D["env_args"],
                 subtask_names=D["subtask_names"], step_limit=int(2 * np.median(ref)), n_demos=len(lengths),
                 # the env seeds of the demos (attr `seed`), so that 06 keeps its evaluation seeds apart from them
                 collection_seeds=[d["seed"] for d in D["demos"] if d["seed"] is not None])
@@ -140,7 +142,7 @@ def main(args):
     O, A, sw = data["O"], data["A"], data["step_weight"]
 
     cfg = PolicyConfig(obs_dim=O.shape[1], action_dim=A.shape[1], denoiser=args.denoiser, width=args.width,
-                       depth=args.depth, down_dims=tuple(args.down_dims), obs_keys=list(LOWDIM_KEYS))
+                       depth=args.depth, down_dims=tuple(args.down_dims), obs_keys=data["obs_keys"])
     state_rows, obs_rows, act_rows = window_indices(data["ends"], cfg.obs_horizon, cfg.pred_horizon)
 
     # Eq. (2): beta_ij of the subtask each sample's state lies in. Samples with beta = 0 are never drawn.

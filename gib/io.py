@@ -613,7 +613,8 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
       demo_names  list[str], in demo_0, demo_1, ... order
       demos       list[dict]: actions (T,7), obs {key: (T,...)}, signals {name: (T,)},
                   operator (str or None), gt_subtask_good (k,) or None, gt_errors list or None
-      subtask_names list[str], env_args dict
+      subtask_names list[str] (the file's attribute, else the drawer task's), has_subtask_names bool,
+      env_args dict
     obs_keys: which obs keys to read (None = all).
     Ground-truth attributes are optional, so GiB runs on any robomimic dataset.
     Checked, with a one-line UserError: the file opens and reads (not truncated); demo names are
@@ -679,7 +680,8 @@ def _read_demos(p, f, obs_keys, made_by):
         require_finite({"actions": d["actions"], **{f"obs/{key}": v for key, v in d["obs"].items()}},
                        f"{p}: data/{n}", "the dataset holds NaN/Inf; drop or repair that demo, or rerun " + made_by)
         demos.append(d)
-    return dict(demo_names=names, demos=demos, subtask_names=subtask_names, env_args=env_args)
+    return dict(demo_names=names, demos=demos, subtask_names=subtask_names, env_args=env_args,
+                has_subtask_names="subtask_names" in data.attrs)
 
 
 def obs_keys_of(path, made_by="01_collect.py") -> list:
@@ -692,6 +694,53 @@ def obs_keys_of(path, made_by="01_collect.py") -> list:
             return list(f["data"][first]["obs"].keys())
     except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):
         raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs (or is truncated): rerun {made_by}") from None
+
+
+def obs_layout_of(path, made_by="01_collect.py") -> dict:
+    """{obs key: (row shape, dtype kind)} of the file's first demo, without reading any data."""
+    p = require_file(path, made_by)
+    f = _open_h5(p, made_by)
+    try:
+        with f:
+            g = f["data"][_demo_names(p, f, made_by)[0]]["obs"]
+            return {k: (tuple(g[k].shape[1:]), g[k].dtype.kind) for k in g.keys()}
+    except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):
+        raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs (or is truncated): rerun {made_by}") from None
+
+
+def lowdim_keys(path, requested=None, made_by="01_collect.py"):
+    """The low-dim obs keys a stage reads from a file, and what it leaves out (never silently: the stages
+    print both). A low-dim key is numeric with one row of numbers per step ((T,) or (T, n)); cameras and
+    other arrays are left out.
+
+    requested None: every low-dim key of the file, this project's LOWDIM_KEYS first in their order, then
+    the others sorted (so a file of 01_collect.py gives exactly LOWDIM_KEYS, and a robosuite file its
+    own keys, e.g. object-state). requested a list (--obs-keys): those, checked to be low-dim keys of the file.
+    Returns (keys, {left-out key: why}).
+    """
+    layout = obs_layout_of(path, made_by)
+    why = {k: ("not numbers" if kind not in "iufb" else f"rows of shape {shape}, not a vector (a camera?)")
+           for k, (shape, kind) in layout.items() if kind not in "iufb" or len(shape) > 1}
+    low = [k for k in layout if k not in why]
+    if requested is not None:
+        bad = [k for k in requested if k not in low]
+        if bad:
+            raise UserError(f"--obs-keys {' '.join(bad)}: not a low-dim obs key of {path} "
+                            f"(low-dim keys there: {' '.join(low) or 'none'})")
+        if not requested:
+            raise UserError(f"--obs-keys names no key: give at least one of {' '.join(low)}")
+        keys = list(dict.fromkeys(requested))
+        return keys, {**{k: "not in --obs-keys" for k in low if k not in keys}, **why}
+    keys = [k for k in LOWDIM_KEYS if k in low] + sorted(k for k in low if k not in LOWDIM_KEYS)
+    if not keys:
+        raise UserError(f"{path}: obs has no low-dim key (one vector per step); available: {sorted(layout)}")
+    return keys, why
+
+
+def describe_keys(keys, left_out) -> str:
+    """One line for a stage's log: which obs keys it uses and which it leaves out, and why."""
+    out = "; left out: " + ", ".join(f"{k} ({w})" for k, w in left_out.items()) if left_out else "; none left out"
+    return f"low-dim obs used: {' '.join(keys)}{out}"
 
 
 def _attr_str(v):

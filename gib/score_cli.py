@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from gib import scoring
-from gib.io import (LOWDIM_KEYS, UserError, check_demo_names, check_paths, check_range, demo_starts, episode_ends,
-                    load_demos, load_npz, obs_keys_of)
+from gib.io import (UserError, check_demo_names, check_paths, check_range, demo_starts, describe_keys, episode_ends,
+                    load_demos, load_npz, lowdim_keys)
 from gib.scoring import DEFAULT_SCORING, POOL_SEEDS, RHO_RULES, SCORINGS, bed_run_path
 
 
@@ -43,9 +43,8 @@ def load_inputs(args) -> Inputs:
     needs_obs = args.method in ("deminf", "s2i") or (args.method == "lof" and args.lof_features == "state")
     obs_keys = []
     if needs_obs:
-        obs_keys = [key for key in LOWDIM_KEYS if key in obs_keys_of(args.data)]
-        if not obs_keys:
-            raise UserError(f"{args.data} has none of the low-dim obs keys {LOWDIM_KEYS} that {args.method} embeds")
+        obs_keys, left_out = lowdim_keys(args.data)
+        print(f"{args.method}: " + describe_keys(obs_keys, left_out))
     D = load_demos(args.data, obs_keys=obs_keys)
     names, demos = D["demo_names"], D["demos"]
     T = np.array([len(dm["actions"]) for dm in demos], dtype=np.int64)
@@ -181,6 +180,9 @@ def build_parser(methods) -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="output mask; default data/mask_<method>.npz")
     p.add_argument("--detect-out", default=None,
                    help="detection metrics JSON; default detect_<out stem minus 'mask_'>.json beside --out")
+    p.add_argument("--export", default=None, metavar="HDF5",
+                   help="also write the curated data set: a robomimic-layout copy of --data holding only the kept "
+                        "steps, one demo per run of kept subtasks, for any learner (gib/export.py; docs/own_data.md)")
     p.add_argument("--figures", default="figures", help="folder for the gib figures ('' to skip them)")
     p.add_argument("--plot-demos", default="auto",
                    help="comma-separated demo names for <figures>/mahalanobis_<demo>.png, or 'auto': "
@@ -261,9 +263,12 @@ def validate(args):
     from gib.figures import score_figure_paths
 
     figs = score_figure_paths(args.figures, args.plot_demos) if args.figures and args.method == "gib" else {}
+    from gib.export import check_export_path
+
+    args.export = check_export_path(args.export, args.data)
     pt = Path(args.bed).with_suffix(".pt")
     check_paths({"--data": args.data, "--bed": args.bed, "--segments": args.segments,
                  "the checkpoint beside --bed": pt if pt.is_file() else None,
                  **{f"--bed-pool {p}": p for p in args.bed_pool}},
-                {"--out": out, "--detect-out": detect_out, **{f"--figures {f.name}": f for f in figs.values()}})
+                {"--out": out, "--detect-out": detect_out, "--export": args.export, **{f"--figures {f.name}": f for f in figs.values()}})
     return name, out, detect_out, figs

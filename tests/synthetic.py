@@ -130,3 +130,40 @@ def write_synthetic_demos(path, n_good=8, bad_specs=((0,), (1,), (2,)), seed=0,
         m["expert"] = np.array([f"demo_{i}" for i, d in enumerate(demos) if d["operator"] == "expert"], dtype="S")
         m["lay"] = np.array([f"demo_{i}" for i, d in enumerate(demos) if d["operator"] == "lay"], dtype="S")
     return demos
+
+
+def write_foreign_demos(path, n_good=8, bad_specs=((0,), (1,), (1,)), seed=1, action_dim=4):
+    """The synthetic demos as someone else's robomimic file (robosuite's key names, issue #35): obs
+    robot0_eef_pos, robot0_gripper_qpos, robot0_joint_pos_cos/_sin and object-state (not 01's object), a
+    camera, `action_dim`-D actions, NO subtask_names, operator, gt_* or signal attributes, mask/train and
+    mask/valid. Two subtasks: pick, then place (the drawer's place and close together).
+    Returns the demos and the labels, which the file does not hold (for measuring only)."""
+    rng = np.random.default_rng(seed)
+    demos = [make_demo(rng, lengths=tuple(int(x) for x in rng.integers([26, 22, 18], [34, 28, 22])))
+             for _ in range(n_good)] + [make_demo(rng, bad=spec) for spec in bad_specs]
+    names = [f"demo_{i + 1}" for i in range(len(demos))]           # robosuite numbers from 1
+    with h5py.File(path, "w") as f:
+        data = f.create_group("data")
+        data.attrs["total"] = int(sum(d["T"] for d in demos))
+        data.attrs["env_args"] = json.dumps({"env_name": "PickPlaceCan", "type": 1, "env_kwargs": {}})
+        for n, d in zip(names, demos):
+            g = data.create_group(n)
+            g.attrs["num_samples"] = d["T"]
+            g.attrs["model_file"] = "<mujoco/>"
+            a = d["actions"]
+            g["actions"] = np.concatenate([a[:, :action_dim - 1], a[:, 6:]], 1)
+            g["states"] = np.arange(d["T"] * 5, dtype=np.float64).reshape(d["T"], 5)
+            g["rewards"] = np.zeros(d["T"])
+            g["dones"] = np.r_[np.zeros(d["T"] - 1), 1].astype(np.int64)
+            jp = d["obs"]["robot0_joint_pos"]
+            for k, v in dict(robot0_eef_pos=d["obs"]["robot0_eef_pos"], robot0_gripper_qpos=d["obs"]["robot0_gripper_qpos"],
+                             robot0_joint_pos_cos=np.cos(jp), robot0_joint_pos_sin=np.sin(jp),
+                             **{"object-state": d["obs"]["object"]}).items():
+                g[f"obs/{k}"] = v
+                g[f"next_obs/{k}"] = np.concatenate([v[1:], v[-1:]])
+            g["obs/agentview_image"] = np.zeros((d["T"], 8, 8, 3), np.uint8)
+        f["mask/train"] = np.array(names[1:], dtype="S")
+        f["mask/valid"] = np.array(names[:1], dtype="S")
+    good = [[0 if j in spec else 1 for j in range(3)] for spec in [()] * n_good + list(bad_specs)]
+    labels = {n: [g[0], min(g[1], g[2])] for n, g in zip(names, good)}   # pick, place (+ close)
+    return demos, labels

@@ -1,0 +1,95 @@
+"""04_score.py --export: the curated data set, as a robomimic-layout HDF5 that any learner can train on.
+
+NOT the paper, which trains its own policy on the beta mask (Eq. 2); this hands the same selection to
+someone else's learner (robomimic's BC or Diffusion Policy, anything that reads robomimic HDF5; issue #35,
+docs/own_data.md). The input file is opened read-only and never written.
+
+What is written:
+  data/demo_<m>   one per maximal run of kept steps (step_weight > 0) of a source demo, in source order:
+                  every dataset of the source demo with one row per step (obs/*, next_obs/*, actions, rewards,
+                  dones, states, ...) sliced to the run [start, end); other datasets copied whole;
+                  beta (end - start,) float32: the mask's step weight on those steps (for learners that take
+                  sample weights; 1 for every mask 04 makes, as removed steps are not exported);
+                  attrs: the source demo's attributes but its labels (gt_*, events: they describe the whole
+                  source demo), num_samples, source_demo, source_start, source_end
+  data.attrs      the source's (env_args among them), total (the exported steps), gib_source, gib_mask
+  mask/<key>      every filter key of the source (mask/train, mask/valid, ...), with the names of the new demos
+                  cut from its demos
+A demo with every step removed writes no demo; one with nothing removed is copied whole.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gib.io import UserError, atomic_path, demo_starts
+
+LABEL_ATTRS = ("events",)          # besides every gt_* attribute: source-demo labels, not carried
+
+
+def kept_runs(weights) -> list:
+    """The maximal runs [start, end) of steps with weight > 0."""
+    keep = np.asarray(weights) > 0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(np.int8), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _copy_sliced(src_group, dst_group, T, a, b):
+    """Every dataset under src_group (recursively): sliced to rows [a, b) where it has T rows, else copied."""
+    for key, item in src_group.items():
+        if hasattr(item, "keys"):
+            _copy_sliced(item, dst_group.require_group(key), T, a, b)
+        elif item.shape[:1] == (T,):
+            dst_group.create_dataset(key, data=item[a:b])
+        else:
+            dst_group.create_dataset(key, data=item[()])
+
+
+def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
+    """Write the curated copy of src (see the module docstring) to dst, atomically. Returns counts."""
+    import h5py
+
+    starts = demo_starts(ends)
+    new_of, n_steps = {}, 0
+    with h5py.File(src, "r") as fi, atomic_path(dst) as tmp:
+        with h5py.File(tmp, "w") as fo:
+            data = fo.create_group("data")
+            for k, v in fi["data"].attrs.items():
+                data.attrs[k] = v
+            for i, name in enumerate(names):
+                w = np.asarray(step_weight[starts[i]:ends[i]], dtype=np.float32)
+                g = fi["data"][name]
+                T = len(w)
+                for a, b in kept_runs(w):
+                    new = f"demo_{sum(len(v) for v in new_of.values())}"
+                    o = data.create_group(new)
+                    _copy_sliced(g, o, T, a, b)
+                    o.create_dataset("beta", data=w[a:b])
+                    for k, v in g.attrs.items():
+                        if not (k.startswith("gt_") or k in LABEL_ATTRS):
+                            o.attrs[k] = v
+                    o.attrs.update(num_samples=b - a, source_demo=name, source_start=a, source_end=b)
+                    new_of.setdefault(name, []).append(new)
+                    n_steps += b - a
+            if not new_of:
+                raise UserError(f"--export {dst}: the mask keeps no step of {src}, so there is nothing to export "
+                                "(a mask that removes less, e.g. a smaller --rho)")
+            data.attrs.update(total=n_steps, gib_source=str(src), gib_mask=mask_label)
+            for key, ds in (fi["mask"].items() if "mask" in fi else []):
+                if hasattr(ds, "keys"):
+                    continue
+                src_names = [n.decode() if isinstance(n, bytes) else str(n) for n in ds[()]]
+                kept = [m for n in src_names for m in new_of.get(n, [])]
+                fo.create_dataset(f"mask/{key}", data=np.array(kept, dtype="S"))
+    return dict(demos=sum(len(v) for v in new_of.values()), from_demos=len(new_of), steps=n_steps)
+
+
+def check_export_path(path, data_path):
+    """Before any work: --export names an .hdf5/.h5 file (robomimic's readers look at nothing else)."""
+    if path is None:
+        return None
+    p = Path(path)
+    if path == "" or p.suffix.lower() not in (".hdf5", ".h5"):
+        raise UserError(f"--export {path!r}: give a .hdf5 path for the curated copy of {data_path}")
+    return p
