@@ -27,7 +27,7 @@ Every subtask of a lay demo is labelled from what happened: 1 good, 0 bad
 (an injected error, with or without recovery, or an unplanned failure),
 -1 never attempted.
 
-Two named data sets (--config):
+Named data sets (--config):
   crowd        (the default) the paper's study: five lay users (operators lay_1 ... lay_5), 60 demos, and
                --n-expert expert demos (0 by default). Each user has persistent habits (speed,
                noise, heights, waits, place point, push height, drawn once; each demo varies a
@@ -39,9 +39,15 @@ Two named data sets (--config):
   expert-rich  40 expert + 30 lay demos from one pool of lay users ("lay"); every lay demo has
                one or two bad subtasks. The expert demos alone are plenty (the paper's Mug-like
                case; the default until the crowd was measured).
+  multimodal   the crowd, with two good ways to pick (issue #32; the paper's "Multimodal Experiment"):
+               each demo comes over the broccoli from its far side (grasp mode a) or its near side
+               (mode b), 10 cm out, then descends as usual (gib.demonstrators.GRASP_MODES); half the
+               demos in each mode. multimodal-unbalanced: 3:1 (--mode-b-share 0.25). The mode is
+               drawn apart from the errors, which the users make in either mode.
 
 Reads:  nothing (the MuJoCo scene is built by gib/robot.py, gib/env.py)
-Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"),
+Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"; the multimodal sets add
+        each demo's `grasp_mode` attribute and the filter keys mask/mode_a, mask/mode_b),
         figures/collect_paths.png, figures/collect_frames.png (when rendering works),
         figures/collect_users.png (with lay users: the crowd)
 
@@ -150,6 +156,17 @@ def lay_plan(n_lay, rng):
     return plan
 
 
+def grasp_modes(n, share_b, seed):
+    """Each demo's grasp mode for --mode-b-share: round(n * share_b) demos in mode b, the rest in a, in an
+    order drawn from a generator of its own, so that the users' plan and the episodes are those of the
+    same --seed without modes. None: no modes."""
+    if share_b is None:
+        return None
+    modes = np.array(["b"] * int(round(n * share_b)) + ["a"] * (n - int(round(n * share_b))))
+    np.random.default_rng([seed, 32]).shuffle(modes)
+    return [str(m) for m in modes]
+
+
 def crowd_plan(users, n_lay, rng):
     """(user, errors, stop_after) for each of n_lay crowd demos, split as evenly as possible over the users.
 
@@ -199,6 +216,8 @@ def write_hdf5(path, demos, env_args, users=()):
                 g.attrs["seed"] = int(d["seed"])
                 g.attrs["events"] = json.dumps(d["events"])
                 g.attrs["gt_recoveries"] = json.dumps(d["recoveries"])   # [[kind, error step, recovery step]]
+                if d.get("mode"):
+                    g.attrs["grasp_mode"] = d["mode"]                      # "a" or "b" (--config multimodal)
                 g.create_dataset("actions", data=d["actions"])
                 g.create_dataset("states", data=d["states"])
                 g.create_dataset("rewards", data=d["rewards"].astype(np.float64))
@@ -213,6 +232,9 @@ def write_hdf5(path, demos, env_args, users=()):
                                                       if d["operator"] == "expert"], dtype="S"))
             m.create_dataset("lay", data=np.array([f"demo_{i}" for i, d in enumerate(demos)
                                                    if is_lay(d["operator"])], dtype="S"))
+            for mode in sorted({d["mode"] for d in demos if d.get("mode")}):   # mask/mode_a, mask/mode_b
+                m.create_dataset(f"mode_{mode}", data=np.array([f"demo_{i}" for i, d in enumerate(demos)
+                                                               if d.get("mode") == mode], dtype="S"))
             for u in users:  # robomimic filter keys per lay user: mask/lay_1 ... mask/lay_5
                 m.create_dataset(u.name, data=np.array([f"demo_{i}" for i, d in enumerate(demos)
                                                         if d["operator"] == u.name], dtype="S"))
@@ -234,6 +256,10 @@ CONFIGS = {
     # or closes the drawer part way gives up (--give-up 1): with recoveries (the generator's
     # original chances) errors barely hurt the policy and no composition had room.
     "crowd": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0),
+    # issue #32: the crowd, each demo in one of two grasp modes (balanced, and 3:1)
+    "multimodal": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0, mode_b_share=0.5),
+    "multimodal-unbalanced": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0,
+                                  mode_b_share=0.25),
 }
 
 
@@ -272,6 +298,9 @@ def build_parser():
                         "generator's first chances, 0.25 (broccoli on the table) and 0.3 (drawer left open); "
                         "None: --config's (crowd 1, expert-rich original). The same random draw decides at every "
                         "value, so two values on one --seed differ only after these errors")
+    p.add_argument("--mode-b-share", type=float, default=None,
+                   help="grasp modes (issue #32): the share of demos that pick in mode b (near side), the rest in "
+                        "mode a (far side); None: --config's (none for crowd and expert-rich: one way to pick)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
     p.add_argument("--obs", default="lowdim", choices=["lowdim", "image"],
                    help="low-dim observations only, or also two camera streams (--image-size)")
@@ -286,9 +315,9 @@ def resolve_config(args):
     """Fill the flags left at None from --config."""
     cfg = CONFIGS[args.config]
     given_rate = getattr(args, "error_rate", None) is not None
-    for k in ("n_expert", "n_lay", "lay_users", "error_rate", "give_up"):
+    for k in ("n_expert", "n_lay", "lay_users", "error_rate", "give_up", "mode_b_share"):
         if getattr(args, k, None) is None:
-            setattr(args, k, cfg[k])
+            setattr(args, k, cfg.get(k))
     if args.lay_users and args.error_rate is None:  # users on top of the expert-rich config: the crowd's rate
         args.error_rate = CONFIGS["crowd"]["error_rate"]
     if given_rate and not args.lay_users:
@@ -311,6 +340,8 @@ def main(args):
     if args.give_up not in (None, "original"):
         check_range("give_up", args.give_up, 0.0, 1.0, what="a chance, or 'original'")
     give_up = None if args.give_up == "original" else args.give_up  # None: the original chances
+    if args.mode_b_share is not None:
+        check_range("mode_b_share", args.mode_b_share, 0.0, 1.0, what="a share of the demos")
     check_range("image_size", args.image_size, 16, 1024, what="pixels; the paper uses 84")
     check_range("seed", args.seed, 0, 2**32 - 1)
     if args.out and not Path(args.out).is_dir() and Path(args.out).suffix.lower() not in (".hdf5", ".h5"):
@@ -331,13 +362,14 @@ def main(args):
         users = []
         plan = [(None, errors, stop_after) for errors, stop_after in lay_plan(args.n_lay, plan_rng)]
     ep_seeds = iter(root.integers(2**31, size=10 * (args.n_expert + args.n_lay) + 100))
+    modes = grasp_modes(args.n_expert + args.n_lay, args.mode_b_share, args.seed)   # None: one way to pick
     demos, expert_tries, expert_ok = [], 0, 0
     t0 = time.time()
     bar = progress_bar(total=args.n_expert + args.n_lay, desc="collecting", unit="demo")
     while sum(d["operator"] == "expert" for d in demos) < args.n_expert:
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
-        demo = Demonstrator(env, rng, expert_style(rng))
+        demo = Demonstrator(env, rng, expert_style(rng), mode=modes and modes[len(demos)])
         rec = record(env, demo, seed)
         expert_tries += 1
         if expert_tries > 3 * args.n_expert + 10:
@@ -347,18 +379,19 @@ def main(args):
             continue  # like robomimic's expert sets, only successful expert demos are kept
         expert_ok += 1
         rec.update(operator="expert", good=np.ones(3, np.int64), errors=[""] * 3, seed=seed, events=demo.events,
-                   recoveries=[])
+                   recoveries=[], mode=demo.mode)
         demos.append(rec)
         bar.update(1)
     for user, errors, stop_after in plan:
         seed = int(next(ep_seeds))
         rng = np.random.default_rng(seed)
         style = user_style(user, rng) if user else lay_style(rng)
-        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after, give_up=give_up)
+        demo = Demonstrator(env, rng, style, errors=errors, stop_after=stop_after, give_up=give_up,
+                            mode=modes and modes[len(demos)])
         rec = record(env, demo, seed)
         good, errs = label(rec, demo)
         rec.update(operator=user.name if user else "lay", good=good, errors=errs, seed=seed, events=demo.events,
-                   recoveries=recoveries_of(demo.events))
+                   recoveries=recoveries_of(demo.events), mode=demo.mode)
         demos.append(rec)
         bar.update(1)
     bar.close()
@@ -392,6 +425,11 @@ def main(args):
               f"{sum(d['success'] for d in mine)} finish")
     n_good = sum(int((d["good"] == 1).all()) for d in demos)
     print(f"demos with no bad subtask (the Oracle's 'Only Good'): {n_good} of {len(demos)}")
+    if modes:
+        for mode in ("a", "b"):
+            mine = [d for d in demos if d["mode"] == mode]
+            print(f"grasp mode {mode}: {len(mine)} demos, {sum(int((d['good'] == 1).all()) for d in mine)} error-free, "
+                  f"{sum(int(d['good'][0] == 1) for d in mine)} good picks, {sum(d['success'] for d in mine)} finish")
     if args.figures:
         from gib.figures import plot_collect_frames, plot_collect_paths
 

@@ -51,7 +51,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from gib.io import UserError, check_paths, check_range, is_lay, load_demos, run_cli, save_npz, signal_bounds
+from gib.io import UserError, check_paths, check_range, is_lay, load_demos, obs_keys_of, run_cli, save_npz, signal_bounds
 
 MADE_BY = "01_collect.py"
 
@@ -302,6 +302,11 @@ def main(args):
         raise UserError(f"--subtasks {' '.join(args.subtasks)}: the names must differ")
     check_paths({"--data": args.data, "--bounds": args.bounds}, {"--out": args.out, "--figure": args.figure})
     cues = [] if args.source == "file" else ["robot0_eef_pos", "robot0_gripper_qpos"]
+    missing = [c for c in cues if c not in obs_keys_of(args.data, MADE_BY)]
+    if missing and args.source == "heuristic":
+        raise UserError(f"{args.data} has no obs {' '.join(missing)}, the heuristic's cues (hand position, finger "
+                        "opening): pass your own boundaries with --source file --bounds CSV")
+    cues = [c for c in cues if c not in missing]
     D = load_demos(args.data, obs_keys=cues, made_by=MADE_BY)
     names, demos = D["demo_names"], D["demos"]
     subtask_names = list(args.subtasks or D["subtask_names"])

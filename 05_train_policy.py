@@ -32,7 +32,7 @@ from gib.progress import progress_bar
 
 from gib.diffusion import (EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device,
                            training_step_flops)
-from gib.io import (UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
+from gib.io import (DRAWER_ACTION_DIM, DRAWER_ENV, UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
                     load_mask, run_cli, save_torch, seed_everything)
 
 # Deviation: the paper trains 200 epochs. 12000 steps of batch 128 (~100 epochs of the default data)
@@ -123,6 +123,9 @@ def load_training_data(args):
         raise UserError(f"{args.mask} keeps no step (all beta = 0): lower --rho in 04_score.py")
     O = np.concatenate([flat_obs(d["obs"], keys, T=len(d["actions"])) for d in D["demos"]])
     A = np.concatenate([d["actions"] for d in D["demos"]]).astype(np.float32)   # the file's action dimension
+    if D["env_args"].get("env_name") == DRAWER_ENV and A.shape[1] != DRAWER_ACTION_DIM:
+        raise UserError(f"{args.data}: its env_args name the {DRAWER_ENV} task of 01_collect.py, whose actions are "
+                        f"{DRAWER_ACTION_DIM}-D, but its actions have {A.shape[1]} dims: rerun 01_collect.py")
     # the evaluation step limit: about twice an expert demonstration
     ops = [d["operator"] for d in D["demos"]]
     ref = lengths[[o == "expert" for o in ops]] if "expert" in ops else lengths

@@ -111,7 +111,8 @@ NOISE_SEED_BASE = 7_000_000  # episode with env seed s draws its sampler noise f
 
 def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frames=None, desc="eval"):
     """Run the episodes with env seeds `seeds`, EVAL_BLOCK at a time. Returns per-episode ordered subtask
-    success (E, k), full-task success (E,), episode lengths (E,) and final observations (E, obs_dim).
+    success (E, k), full-task success (E,), episode lengths (E,), final observations (E, obs_dim) and each
+    episode's grasp mode (E,) str (episode_grasp_mode).
 
     Paired and reproducible: episode i starts from the state of env seed seeds[i] and draws its
     sampler noise from its own generator (seed NOISE_SEED_BASE + seeds[i]), and the network is always
@@ -146,6 +147,8 @@ def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_fra
     gens = [torch.Generator().manual_seed(NOISE_SEED_BASE + int(s)) for s in seeds]
     progress = [OrderedProgress(names) for _ in envs]
     success, steps, active = np.zeros(E, bool), np.zeros(E, int), np.ones(E, bool)
+    # for each episode's grasp mode (issue #32): the hand's and the broccoli's x, the gripper command, the pick's end
+    path = [dict(eef=[o["robot0_eef_pos"][0]], obj=[o["object"][0]], grip=[], pick_end=None) for o in first]
     if video_frames is not None:
         video_frames.append((envs[0].render("agentview", 160), progress[0].done(), 0))
     t = 0
@@ -161,6 +164,12 @@ def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_fra
             for i in np.flatnonzero(active):
                 o, _, done, info = envs[i].step(chunk[i, h])
                 progress[i].update(info["subtask_signals"])
+                pth = path[i]
+                pth["grip"].append(chunk[i, h][6])
+                pth["eef"].append(o["robot0_eef_pos"][0])
+                pth["obj"].append(o["object"][0])
+                if pth["pick_end"] is None and info["subtask_signals"][names[0]]:
+                    pth["pick_end"] = len(pth["grip"])
                 hist[i] = np.roll(hist[i], -1, axis=0)
                 hist[i, -1] = flat_obs(o, cfg.obs_keys)
                 steps[i] += 1
@@ -178,7 +187,22 @@ def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_fra
     bar.update(int(active.sum()))
     for env in envs:
         env.close()
-    return np.array([p.done() for p in progress], bool), success, steps, hist[:E, -1].copy()
+    return (np.array([p.done() for p in progress], bool), success, steps, hist[:E, -1].copy(),
+            np.array([episode_grasp_mode(p) for p in path]))
+
+
+def episode_grasp_mode(path) -> str:
+    """A rollout's grasp mode from its end-effector path (gib.demonstrators.grasp_mode_of): "a" or "b", or ""
+    where the pick never ended or the hand came in directly (neither mode)."""
+    from gib.demonstrators import grasp_close_step, grasp_mode_of
+
+    if path["pick_end"] is None:
+        return ""
+    close = grasp_close_step(path["grip"], path["pick_end"])
+    if close is None:
+        return ""
+    eef, obj = np.array(path["eef"])[:, None], np.array(path["obj"])[:, None]   # x only: grasp_mode_of reads x
+    return grasp_mode_of(eef, obj, close) or ""
 
 
 def write_gif(frames, path, names):
@@ -256,7 +280,7 @@ def evaluate(args):
     seeds = eval_seeds(args.episodes, {int(s) for s in meta.get("collection_seeds", [])})
     frames = [] if args.video else None
     t0 = time.time()
-    sub, full, steps, _ = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
+    sub, full, steps, _, modes = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
                                desc=f"eval {meta['mask_method']} s{meta['seed']}")
     wall = time.time() - t0
     names = list(meta.get("subtask_names", list(SUBTASK_NAMES)))
@@ -266,6 +290,10 @@ def evaluate(args):
                rho=int(meta.get("rho", -1)), subtask_names=names, max_steps=int(max_steps),
                eval_seeds=[int(seeds[0]), int(seeds[-1])], episode_env_seeds=[int(x) for x in seeds],
                mean_episode_steps=float(steps.mean()),
+               # the grasp mode of each episode's pick, "" for none (issue #32), and the modes' shares of the successes
+               episode_grasp_mode=[str(m) for m in modes],
+               grasp_mode_share_of_successes={m or "none": float(np.mean(modes[full] == m)) if full.any() else None
+                                              for m in ("a", "b", "")},
                wall_s=float(wall), policy=str(args.policy), ddim_steps=int(args.ddim_steps or policy.cfg.num_infer_steps),
                train_steps=int(meta.get("steps", -1)), denoiser=denoiser_label(policy.cfg),
                train_flops=meta.get("train_flops"))   # 05's FLOP count (None for older checkpoints)

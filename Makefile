@@ -20,6 +20,8 @@ RHO      ?= auto
 STEPS    ?=
 STEPS_FLAG := $(if $(STEPS),--steps $(STEPS))
 EPISODES ?= 100
+# make foreign's folder for the robosuite file and its artifacts (git-ignored)
+FOREIGN_OUT ?= data_rs
 # RHOS: make rho-sweep's grid (a measurement axis, not a default). The crowd's, where most demos
 # have an error, reaches further: 120 of the 158 subtasks present in collection 0
 RHOS     ?= $(if $(filter crowd,$(CONFIG)),0 30 60 90 120,0 10 20 30 40 50 60)
@@ -30,7 +32,7 @@ NPROC    := $(shell nproc 2>/dev/null || echo 2)
 JOBS     ?= $(NPROC)
 THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm headroom figures clean FORCE
+.PHONY: reproduce test venv rho-sweep learning-curve harm headroom foreign figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -294,6 +296,10 @@ learning-curve: $(VENV)/.installed
 # ---- the committed figures ----------------------------------------------------------------------
 # The README's figures live in docs/figures/ and change only here: after make reproduce (and any study
 # target), copy the run's figures over them. No other target writes a committed file.
+# GiB on a robosuite-made data set (docs/own_data.md): its own venv (robosuite needs mujoco 3.x), not in CI
+foreign: $(VENV)/.installed
+	bash measurements/foreign/run.sh $(FOREIGN_OUT)
+
 figures:
 	test -d $(FIG) || { echo "no $(FIG)/: run make reproduce$(if $(P), CONFIG=$(CONFIG)) first"; exit 2; }
 	mkdir -p docs/$(FIG) && cp $(FIG)/*.png docs/$(FIG)/

@@ -31,6 +31,34 @@ GIVE_UP_TABLE = 0.25   # after the broccoli ended on the table (dropped, placed_
 GIVE_UP_DRAWER = 0.3   # after a partial close
 
 
+# --config multimodal (issue #32): two good ways to pick, as the paper's left and right pot handles. The hand
+# first comes over the broccoli from its far side (+x, away from the robot: mode a) or its near side (-x: mode b),
+# this far out, then hovers above it and descends as in every demo. (The hand starts on neither side: a direct
+# approach is neither mode.)
+GRASP_MODES = {"a": 0.10, "b": -0.10}
+
+
+def grasp_close_step(grip, pick_end):
+    """The step the gripper is told to close for the grasp that picks: the last open-to-closed switch of the
+    gripper command grip (T,) before pick_end (the step the pick is done); None if there is none."""
+    g = np.asarray(grip)[:pick_end] > 0
+    switch = np.flatnonzero(g[1:] & ~g[:-1]) + 1
+    return int(switch[-1]) if len(switch) else None
+
+
+def grasp_mode_of(eef_pos, obj_pos, close_step, window=40):
+    """A pick's grasp mode from its end-effector path: the side (a: far, +x; b: near, -x) of the broccoli the
+    hand is furthest out on, across the `window` steps before the gripper closes at close_step (see
+    grasp_close_step); None if the hand never strays 7 cm to either side (a direct approach: its hand starts
+    at most ~6 cm beyond the broccoli). Read from a good pick: an error in the pick (a shove, a grasp of air)
+    moves the hand too."""
+    lo = max(0, close_step - window)
+    dy = np.asarray(eef_pos)[lo:close_step, 0] - np.asarray(obj_pos)[lo:close_step, 0]
+    if len(dy) == 0 or np.abs(dy).max() < 0.07:
+        return None
+    return "a" if dy[np.argmax(np.abs(dy))] > 0 else "b"
+
+
 def wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
@@ -142,8 +170,9 @@ class Demonstrator:
     After running, `events` lists (step, what happened), stored per demo and used by the figures.
     """
 
-    def __init__(self, env: DrawerEnv, rng, style: Style, errors=None, stop_after=3, give_up=None):
+    def __init__(self, env: DrawerEnv, rng, style: Style, errors=None, stop_after=3, give_up=None, mode=None):
         self.env, self.rng, self.s = env, rng, style
+        self.mode = mode            # None, or a grasp mode of GRASP_MODES (--config multimodal)
         self.give_up = give_up
         self.errors = dict(errors or {})
         self.stop_after = stop_after
@@ -238,6 +267,9 @@ class Demonstrator:
             yield from self.shove_object()
             obj, yaw, _ = env.object_pose()
             g_yaw = wrap_half(yaw)
+        if self.mode is not None:   # the multimodal set: come in over the broccoli's left or right side
+            side = lambda: env.object_pose()[0] + [GRASP_MODES[self.mode], 0.0, s.approach_h + 0.03]  # noqa: E731
+            yield from self.move(side, g_yaw, tol=0.015)
         yield from self.move(hover, g_yaw, tol=0.012)
         if first_error == "missed_grasp":
             yield from self.grasp_air(g_yaw)

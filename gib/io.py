@@ -38,6 +38,8 @@ import numpy as np
 # The drawer task's subtasks, in order: the one definition (gib.env.DrawerEnv, 01 and the
 # HDF5's default use it; a file's own `subtask_names` attribute wins where it has one).
 SUBTASK_NAMES = ["pick", "place", "close"]
+# The drawer task's env name in env_args, and its action size (gib.env.DrawerEnv: 3 position, 3 rotation, 1 gripper).
+DRAWER_ENV, DRAWER_ACTION_DIM = "GiBDrawer", 7
 # The low-dim observation keys (robomimic names), in the order stages concatenate them.
 LOWDIM_KEYS = ["robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robot0_joint_pos", "object"]
 IMAGE_KEYS = ["agentview_image", "robot0_eye_in_hand_image"]

@@ -260,6 +260,12 @@ def actions_6d(ws):
     cut_in_every_demo(ws, "actions", lambda v: v[:, :6])
 
 
+def drawer_actions_6d(ws):
+    """6-D actions in a file that says it holds the drawer task's (7-D) demos."""
+    actions_6d(ws)
+    h5(ws, lambda f: f["data"].attrs.__setitem__("env_args", json.dumps({"env_name": "GiBDrawer", "env_kwargs": {}})))
+
+
 def subtask_names_ints(ws):
     h5(ws, lambda f: f["data"].attrs.__setitem__("subtask_names", "[1, 2, 3]"))
 
@@ -407,7 +413,7 @@ CASES = [
     ("n-03-data-is-npz", "new", "03_segment.py", nothing, ["--data", "seg.npz", "--out", "s.npz", "--figure", ""],
      "not a readable HDF5"),
     ("n-03-no-gripper", "new", "03_segment.py", no_gripper, [*D, "--out", "s.npz", "--figure", ""],
-     "lacks ['robot0_gripper_qpos']"),
+     "has no obs robot0_gripper_qpos, the heuristic's cues"),
     ("n-03-subtask-names-ints", "new", "03_segment.py", subtask_names_ints, [*D, "--out", "s.npz", "--figure", ""],
      "must be a JSON list of strings"),
     ("n-03-gt-good-5", "new", "03_segment.py", gt_good_5, [*D, "--out", "s.npz", "--figure", ""], "is [1, 5, 1]"),
@@ -456,9 +462,11 @@ CASES = [
      "--warmup -1"),
     ("n-05-threads-0", "new", "05_train_policy.py", nothing, [*TRAIN, "--threads", "0", "--out", "p.pt"],
      "--threads 0"),
-    ("n-05-no-gripper-obs", "new", "05_train_policy.py", no_gripper, [*TRAIN, "--out", "p.pt"],
-     "lacks ['robot0_gripper_qpos']"),
-    ("n-05-actions-6d", "new", "05_train_policy.py", actions_6d, [*TRAIN, "--out", "p.pt"], "actions have 6 dims"),
+    # (05 trains on a file's own obs keys and action size, issue #35: these refuse what contradicts the file)
+    ("n-05-no-gripper-obs", "new", "05_train_policy.py", no_gripper,
+     [*TRAIN, "--obs-keys", "robot0_gripper_qpos", "--out", "p.pt"], "--obs-keys robot0_gripper_qpos: not a low-dim"),
+    ("n-05-actions-6d", "new", "05_train_policy.py", drawer_actions_6d, [*TRAIN, "--out", "p.pt"],
+     "actions are 7-D, but its actions have 6 dims"),
     ("n-05-mask-is-bed", "new", "05_train_policy.py", bed_as_mask, [*D, "--mask", "m2.npz", *FAST_POLICY,
                                                                    "--out", "p.pt"], "m2.npz lacks keys"),
     ("n-05-lr-nan", "new", "05_train_policy.py", nothing, [*TRAIN, "--lr", "nan", "--out", "p.pt"], "--lr nan"),

@@ -177,6 +177,25 @@ def test_02_to_05_run_on_a_foreign_file_and_export_its_curated_copy(stage, forei
                                               "--out", str(tmp_path / "e.json")]))
 
 
+def test_what_a_foreign_file_lacks_is_refused_in_one_line(stage, tmp_path):
+    from synthetic import write_foreign_demos
+
+    p = tmp_path / "f.hdf5"
+    write_foreign_demos(p)
+    with h5py.File(p, "a") as f:                      # no finger opening, and no vector obs but the hand
+        for n in f["data"]:
+            del f["data"][n]["obs/robot0_gripper_qpos"]
+    with pytest.raises(UserError, match="no obs robot0_gripper_qpos, the heuristic's cues.*--source file"):
+        main(stage, "03_segment", "--data", p, "--out", tmp_path / "s.npz", "--subtasks", "pick", "place")
+    with h5py.File(p, "a") as f:
+        for n in f["data"]:
+            for k in list(f["data"][n]["obs"]):
+                if k != "agentview_image":
+                    del f["data"][n]["obs"][k]
+    with pytest.raises(UserError, match="obs has no low-dim key"):
+        main(stage, "02_bed", "--data", p, "--out", tmp_path / "bed.npz", "--obs", "lowdim", "--figures", "")
+
+
 def test_export_path_must_be_hdf5_and_not_the_input(stage, foreign, tmp_path):
     p, _, _ = foreign
     base = ["--data", p, "--bed", tmp_path / "bed.npz", "--segments", tmp_path / "seg.npz", "--figures", ""]

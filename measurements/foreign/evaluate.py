@@ -53,3 +53,32 @@ out.update(demos=N, subtasks=int(good.size), bad_subtasks=n_bad,
            kinds={k: sum(v["error"] == k for v in labels.values()) for k in ("miss_retry", "drop", "place_outside")})
 save_json(folder / "detection.json", out)
 print(f"{N} demos, {good.size} subtasks, {n_bad} bad; wrote {folder / 'detection.json'}")
+
+# the figure: each method's subtasks ranked by score, coloured by the separate labels, rho's cut
+import matplotlib.pyplot as plt  # noqa: E402
+
+colour = {"": "0.75", "miss_retry": "tab:orange", "drop": "tab:red", "place_outside": "tab:purple"}
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+for ax, m in zip(axes, ("gib", "lof")):
+    s = S[m].ravel()
+    kind = np.array([e for row in errors for e in row])
+    sub = np.tile([0, 1], N)
+    order = np.argsort(-s)
+    for k, c in colour.items():
+        for j, marker in ((0, "o"), (1, "s")):
+            ix = [r for r, i in enumerate(order) if kind[i] == k and sub[i] == j]
+            ax.scatter(np.array(ix) + 1, s[order][ix], c=c, marker=marker, s=22, edgecolors="k", linewidths=0.3,
+                       label=f"{['pick', 'place'][j]}, {k or 'clean'}" if ix else None)
+    rho = out[m]["rho"]
+    ax.axvline(rho + 0.5, ls="--", c="k")
+    ax.set_yscale("log")
+    ax.set_title(f"{m.upper()}: AUROC {out[m]['auroc']:.3f}; rho {rho} removes {out[m]['true_positives']} of {n_bad} bad",
+                 fontsize=10)
+    ax.set_xlabel("rank (1 = most deviating subtask)")
+axes[0].set_ylabel("subtask score")
+axes[0].legend(fontsize=7, ncol=2)
+fig.suptitle(f"robosuite PickPlaceCan, {N} demos: scores against the separate labels (04 never read them)", fontsize=11)
+fig.tight_layout()
+dest = Path(sys.argv[2]) if len(sys.argv) > 2 else folder / "scores_by_label.png"
+fig.savefig(dest, dpi=110)
+print(f"wrote {dest}")
