@@ -32,7 +32,7 @@ NPROC    := $(shell nproc 2>/dev/null || echo 2)
 JOBS     ?= $(NPROC)
 THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm headroom foreign figures clean FORCE
+.PHONY: reproduce test venv rho-sweep learning-curve harm headroom foreign multimodal figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -299,6 +299,10 @@ learning-curve: $(VENV)/.installed
 # GiB on a robosuite-made data set (docs/own_data.md): its own venv (robosuite needs mujoco 3.x), not in CI
 foreign: $(VENV)/.installed
 	bash measurements/foreign/run.sh $(FOREIGN_OUT)
+
+# the multimodal detection study (docs/multimodal.md): scratch in mm/, tables in measurements/multimodal/
+multimodal: $(VENV)/.installed
+	bash measurements/multimodal/run.sh mm
 
 figures:
 	test -d $(FIG) || { echo "no $(FIG)/: run make reproduce$(if $(P), CONFIG=$(CONFIG)) first"; exit 2; }
