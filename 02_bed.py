@@ -256,6 +256,9 @@ def choose_obs_keys(path, mode, obs_keys=None):
     and what is left out: printed, never dropped silently."""
     lowdim, left_out = lowdim_keys(path, obs_keys)
     images = [k for k in IMAGE_KEYS if k in left_out] if mode == "auto" else []
+    if not lowdim and not images:
+        raise UserError(f"{path}: obs has no low-dim key (one vector per step) and no camera of {IMAGE_KEYS} "
+                        f"(--obs {mode}); its keys: {sorted(left_out)}")
     left_out = {k: w for k, w in left_out.items() if k not in images}
     if mode != "auto":
         left_out.update({k: "a camera; --obs lowdim" for k in IMAGE_KEYS if k in left_out})
@@ -390,8 +393,8 @@ def build_parser():
     g.add_argument("--threads", type=int, default=1,
                    help="torch CPU threads; the networks are small, so 1 is usually fastest")
     g.add_argument("--obs", choices=["auto", "lowdim"], default="auto",
-                   help="auto: low-dim keys plus every camera in the file; lowdim: ignore cameras")
-    g.add_argument("--obs-keys", nargs="+", default=None, metavar="KEY",
+                   help=f"auto: low-dim keys plus the cameras {' '.join(IMAGE_KEYS)} where the file has them; lowdim: no cameras")
+    g.add_argument("--obs-keys", nargs="+", action="extend", default=None, metavar="KEY",
                    help="the low-dim obs keys phi sees; default: every low-dim key of the file (01's five, or e.g. "
                         "a robosuite file's own), printed with those left out")
     g.add_argument("--delta-keys", nargs="*", default=None, metavar="KEY",

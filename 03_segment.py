@@ -151,7 +151,8 @@ def estimate_widths(widths, open_frac, empty_width):
 def read_bounds_file(path, names, lengths, subtask_names) -> np.ndarray:
     """bounds (N, k, 2) from a CSV with the header `demo,subtask,start,end`, one row per (demo, subtask):
     start and end are steps [start, end) inside the demo. A subtask without a row is absent
-    (start == end == T); the rows of a demo must tile its steps (checked by main)."""
+    (start == end == T): only the last subtasks of a demo can be left out so; give a missing middle one a row
+    with start == end. The rows of a demo must tile its steps (checked by main). Blank lines are skipped."""
     import csv
 
     index = {n: i for i, n in enumerate(names)}
@@ -159,15 +160,13 @@ def read_bounds_file(path, names, lengths, subtask_names) -> np.ndarray:
     bounds = np.stack([np.full((len(subtask_names), 2), t, dtype=np.int64) for t in lengths])
     seen = set()
     try:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
+        with open(path, newline="", encoding="utf-8-sig") as f:      # -sig: a spreadsheet's byte-order mark
+            rows = [(n, r) for n, r in enumerate(csv.reader(f), start=1) if any(c.strip() for c in r)]
     except (OSError, UnicodeDecodeError) as e:
         raise UserError(f"--bounds {path} cannot be read ({e.__class__.__name__}): give a CSV of demo,subtask,start,end")
-    if not rows or [c.strip() for c in rows[0]] != ["demo", "subtask", "start", "end"]:
+    if not rows or [c.strip() for c in rows[0][1]] != ["demo", "subtask", "start", "end"]:
         raise UserError(f"--bounds {path}: the first line must be the header demo,subtask,start,end")
-    for line, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
+    for line, row in rows[1:]:
         where = f"--bounds {path} line {line}"
         if len(row) != 4:
             raise UserError(f"{where}: {len(row)} fields, expected 4 (demo,subtask,start,end)")
@@ -306,7 +305,7 @@ def main(args):
     if missing and args.source == "heuristic":
         raise UserError(f"{args.data} has no obs {' '.join(missing)}, the heuristic's cues (hand position, finger "
                         "opening): pass your own boundaries with --source file --bounds CSV")
-    cues = [c for c in cues if c not in missing]
+    cues = [] if missing else cues              # --source env without the cues: no heuristic to compare with
     D = load_demos(args.data, obs_keys=cues, made_by=MADE_BY)
     names, demos = D["demo_names"], D["demos"]
     subtask_names = list(args.subtasks or D["subtask_names"])
@@ -320,7 +319,7 @@ def main(args):
         raise UserError(f"{args.data} has no datagen_info/subtask_term_signals for {subtask_names}: "
                         "use --source heuristic")
 
-    if args.source == "file":
+    if not cues:
         widths, open_width, empty_width = None, float("nan"), float("nan")
     else:
         widths = [gripper_width(d["obs"]["robot0_gripper_qpos"]) for d in demos]
@@ -333,7 +332,7 @@ def main(args):
     if args.source == "heuristic" and k not in (2, 3):
         raise UserError(f"the heuristic segmenter knows pick-place (k=2) and pick-place-close (k=3), not k={k} "
                         f"({' '.join(subtask_names)}): use --source file (your own bounds) or --source env")
-    hb = heuristic(args.place_rule) if args.source != "file" and k in (2, 3) else None
+    hb = heuristic(args.place_rule) if cues and k in (2, 3) else None
     eb = np.stack([signal_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
     bounds = {"heuristic": hb, "env": eb}.get(args.source)
     if args.source == "file":
@@ -342,8 +341,10 @@ def main(args):
     # every step in exactly one subtask: the segments tile [0, T)
     for i in range(N):
         if not (bounds[i, 0, 0] == 0 and bounds[i, -1, 1] == T[i] and np.all(bounds[i, 1:, 0] == bounds[i, :-1, 1])):
+            fix = ("give every subtask a row, a missing middle one with start == end" if args.source == "file"
+                   else "check its subtask signals")
             raise UserError(f"{args.data}: the subtasks of {names[i]} do not tile its {T[i]} steps "
-                            f"(bounds {bounds[i].tolist()}): check its subtask signals")
+                            f"(bounds {bounds[i].tolist()}): {fix}")
 
     present = bounds[:, :, 1] > bounds[:, :, 0]
     print(f"{N} demos, k={k} subtasks {subtask_names}, source={args.source}"

@@ -391,6 +391,10 @@ def main(args):
         print(f"gib: d(t) comes back to its nominal level in {len(recs)} of the {int((x.present & (beta == 0)).sum())}"
               f" removed subtasks" + (" (their tails kept)" if args.keep_recoveries else ""))
 
+    if args.export:
+        from gib.export import check_exports_something
+
+        check_exports_something(step_weight, args.export, args.data)
     print(f"{args.method}: removed {int((x.present & (beta == 0)).sum())} of {n_present} present subtasks "
           f"(rho = {args.rho}); {int(step_weight.sum())}/{len(step_weight)} steps kept")
     metrics = None

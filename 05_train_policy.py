@@ -32,7 +32,7 @@ from gib.progress import progress_bar
 
 from gib.diffusion import (EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device,
                            training_step_flops)
-from gib.io import (DRAWER_ACTION_DIM, DRAWER_ENV, UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
+from gib.io import (DRAWER_ACTION_DIM, DRAWER_ENV, LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
                     load_mask, run_cli, save_torch, seed_everything)
 
 # Deviation: the paper trains 200 epochs. 12000 steps of batch 128 (~100 epochs of the default data)
@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=DEFAULTS.width, help="mlp: hidden width")
     p.add_argument("--depth", type=int, default=DEFAULTS.depth, help="mlp: number of residual blocks")
     p.add_argument("--down-dims", type=int, nargs="+", default=list(DEFAULTS.down_dims), help="unet: channel widths")
-    p.add_argument("--obs-keys", nargs="+", default=None, metavar="KEY",
+    p.add_argument("--obs-keys", nargs="+", action="extend", default=None, metavar="KEY",
                    help="the low-dim obs keys the policy sees; default: every low-dim key of --data (01's five)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
     p.add_argument("--threads", type=int, default=2,
@@ -110,8 +110,14 @@ def window_indices(ends, To: int, Tp: int):
 def load_training_data(args):
     mask = load_mask(args.mask)   # every field typed and ranged: step_weight in [0, 1], rho a count, ...
     keys, left_out = lowdim_keys(args.data, args.obs_keys)   # the file's own low-dim keys, or --obs-keys
+    if not keys:
+        raise UserError(f"{args.data}: obs has no low-dim key (one vector per step), which the policy reads")
     print(f"{args.data}: " + describe_keys(keys, left_out))
     D = load_demos(args.data, obs_keys=keys)
+    missing = [k for k in LOWDIM_KEYS if k not in keys]
+    if D["env_args"].get("env_name") == DRAWER_ENV and args.obs_keys is None and missing:
+        raise UserError(f"{args.data}: its env_args name the {DRAWER_ENV} task of 01_collect.py, but its obs lack "
+                        f"{missing}: rerun 01_collect.py (or choose the keys with --obs-keys)")
     check_demo_names(mask["demo_names"], D["demo_names"], args.mask, args.data)
     lengths = np.array([len(d["actions"]) for d in D["demos"]])
     if not np.array_equal(np.asarray(mask["episode_ends"]), np.cumsum(lengths)):

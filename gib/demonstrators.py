@@ -41,7 +41,7 @@ GRASP_MODES = {"a": 0.10, "b": -0.10}
 def grasp_close_step(grip, pick_end):
     """The step the gripper is told to close for the grasp that picks: the last open-to-closed switch of the
     gripper command grip (T,) before pick_end (the step the pick is done); None if there is none."""
-    g = np.asarray(grip)[:pick_end] > 0
+    g = np.asarray(grip)[:pick_end] >= 0          # the env closes the fingers for a command >= 0
     switch = np.flatnonzero(g[1:] & ~g[:-1]) + 1
     return int(switch[-1]) if len(switch) else None
 
@@ -53,10 +53,10 @@ def grasp_mode_of(eef_pos, obj_pos, close_step, window=40):
     at most ~6 cm beyond the broccoli). Read from a good pick: an error in the pick (a shove, a grasp of air)
     moves the hand too."""
     lo = max(0, close_step - window)
-    dy = np.asarray(eef_pos)[lo:close_step, 0] - np.asarray(obj_pos)[lo:close_step, 0]
-    if len(dy) == 0 or np.abs(dy).max() < 0.07:
+    dx = np.asarray(eef_pos)[lo:close_step, 0] - np.asarray(obj_pos)[lo:close_step, 0]
+    if len(dx) == 0 or np.abs(dx).max() < 0.07:
         return None
-    return "a" if dy[np.argmax(np.abs(dy))] > 0 else "b"
+    return "a" if dx[np.argmax(np.abs(dx))] > 0 else "b"
 
 
 def wrap(a):
@@ -267,7 +267,7 @@ class Demonstrator:
             yield from self.shove_object()
             obj, yaw, _ = env.object_pose()
             g_yaw = wrap_half(yaw)
-        if self.mode is not None:   # the multimodal set: come in over the broccoli's left or right side
+        if self.mode is not None:   # the multimodal set: come in over the broccoli's far or near side
             side = lambda: env.object_pose()[0] + [GRASP_MODES[self.mode], 0.0, s.approach_h + 0.03]  # noqa: E731
             yield from self.move(side, g_yaw, tol=0.015)
         yield from self.move(hover, g_yaw, tol=0.012)

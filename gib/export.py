@@ -9,7 +9,8 @@ What is written:
                   every dataset of the source demo with one row per step (obs/*, next_obs/*, actions, rewards,
                   dones, states, ...) sliced to the run [start, end); other datasets copied whole;
                   beta (end - start,) float32: the mask's step weight on those steps (for learners that take
-                  sample weights; 1 for every mask 04 makes, as removed steps are not exported);
+                  sample weights; 1 for every mask 04 makes, as removed steps are not exported), times the
+                  source demo's own beta where it has one (a curated file curated again);
                   attrs: the source demo's attributes but its labels (gt_*, events: they describe the whole
                   source demo), num_samples, source_demo, source_start, source_end
   data.attrs      the source's (env_args among them), total (the exported steps), gib_source, gib_mask
@@ -38,12 +39,13 @@ def kept_runs(weights) -> list:
 def _copy_sliced(src_group, dst_group, T, a, b):
     """Every dataset under src_group (recursively): sliced to rows [a, b) where it has T rows, else copied."""
     for key, item in src_group.items():
+        if key == "beta" and src_group.name.count("/") == 2:   # a demo's own beta (a curated file again): see below
+            continue
         if hasattr(item, "keys"):
             _copy_sliced(item, dst_group.require_group(key), T, a, b)
-        elif item.shape[:1] == (T,):
-            dst_group.create_dataset(key, data=item[a:b])
-        else:
-            dst_group.create_dataset(key, data=item[()])
+        else:   # the source's compression kept (gzip cameras stay small)
+            kw = dict(compression=item.compression, compression_opts=item.compression_opts) if item.compression else {}
+            dst_group.create_dataset(key, data=item[a:b] if item.shape[:1] == (T,) else item[()], **kw)
 
 
 def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
@@ -65,7 +67,8 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
                     new = f"demo_{sum(len(v) for v in new_of.values())}"
                     o = data.create_group(new)
                     _copy_sliced(g, o, T, a, b)
-                    o.create_dataset("beta", data=w[a:b])
+                    src_beta = g["beta"][()][a:b] if "beta" in g and g["beta"].shape == (T,) else 1.0
+                    o.create_dataset("beta", data=(w[a:b] * src_beta).astype(np.float32))
                     for k, v in g.attrs.items():
                         if not (k.startswith("gt_") or k in LABEL_ATTRS):
                             o.attrs[k] = v
@@ -83,6 +86,13 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
                 kept = [m for n in src_names for m in new_of.get(n, [])]
                 fo.create_dataset(f"mask/{key}", data=np.array(kept, dtype="S"))
     return dict(demos=sum(len(v) for v in new_of.values()), from_demos=len(new_of), steps=n_steps)
+
+
+def check_exports_something(step_weight, dst, src):
+    """Before 04 writes anything: a mask that keeps no step exports nothing (one line, nothing written)."""
+    if not (np.asarray(step_weight) > 0).any():
+        raise UserError(f"--export {dst}: the mask keeps no step of {src}, so there is nothing to export "
+                        "(a mask that removes less, e.g. a smaller --rho); nothing was written")
 
 
 def check_export_path(path, data_path):

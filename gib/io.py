@@ -613,7 +613,7 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
 
     Returns a dict with
       demo_names  list[str], in demo_0, demo_1, ... order
-      demos       list[dict]: actions (T,7), obs {key: (T,...)}, signals {name: (T,)},
+      demos       list[dict]: actions (T, A), obs {key: (T,...)}, signals {name: (T,)},
                   operator (str or None), gt_subtask_good (k,) or None, gt_errors list or None
       subtask_names list[str] (the file's attribute, else the drawer task's), has_subtask_names bool,
       env_args dict
@@ -718,7 +718,7 @@ def lowdim_keys(path, requested=None, made_by="01_collect.py"):
     requested None: every low-dim key of the file, this project's LOWDIM_KEYS first in their order, then
     the others sorted (so a file of 01_collect.py gives exactly LOWDIM_KEYS, and a robosuite file its
     own keys, e.g. object-state). requested a list (--obs-keys): those, checked to be low-dim keys of the file.
-    Returns (keys, {left-out key: why}).
+    Returns (keys, {left-out key: why}); keys may be empty (a file of cameras only): the caller refuses.
     """
     layout = obs_layout_of(path, made_by)
     why = {k: ("not numbers" if kind not in "iufb" else f"rows of shape {shape}, not a vector (a camera?)")
@@ -733,10 +733,7 @@ def lowdim_keys(path, requested=None, made_by="01_collect.py"):
             raise UserError(f"--obs-keys names no key: give at least one of {' '.join(low)}")
         keys = list(dict.fromkeys(requested))
         return keys, {**{k: "not in --obs-keys" for k in low if k not in keys}, **why}
-    keys = [k for k in LOWDIM_KEYS if k in low] + sorted(k for k in low if k not in LOWDIM_KEYS)
-    if not keys:
-        raise UserError(f"{path}: obs has no low-dim key (one vector per step); available: {sorted(layout)}")
-    return keys, why
+    return [k for k in LOWDIM_KEYS if k in low] + sorted(k for k in low if k not in LOWDIM_KEYS), why
 
 
 def describe_keys(keys, left_out) -> str:

@@ -44,6 +44,8 @@ def load_inputs(args) -> Inputs:
     obs_keys = []
     if needs_obs:
         obs_keys, left_out = lowdim_keys(args.data)
+        if not obs_keys:
+            raise UserError(f"{args.data}: obs has no low-dim key (one vector per step), which {args.method} embeds")
         print(f"{args.method}: " + describe_keys(obs_keys, left_out))
     D = load_demos(args.data, obs_keys=obs_keys)
     names, demos = D["demo_names"], D["demos"]
@@ -182,7 +184,7 @@ def build_parser(methods) -> argparse.ArgumentParser:
                    help="detection metrics JSON; default detect_<out stem minus 'mask_'>.json beside --out")
     p.add_argument("--export", default=None, metavar="HDF5",
                    help="also write the curated data set: a robomimic-layout copy of --data holding only the kept "
-                        "steps, one demo per run of kept subtasks, for any learner (gib/export.py; docs/own_data.md)")
+                        "steps, one demo per run of kept steps, for any learner (gib/export.py; docs/own_data.md)")
     p.add_argument("--figures", default="figures", help="folder for the gib figures ('' to skip them)")
     p.add_argument("--plot-demos", default="auto",
                    help="comma-separated demo names for <figures>/mahalanobis_<demo>.png, or 'auto': "

@@ -203,3 +203,56 @@ def test_export_path_must_be_hdf5_and_not_the_input(stage, foreign, tmp_path):
     for export, msg in ((tmp_path / "cur.npz", "give a .hdf5 path"), (p, "is also the input --data")):
         with pytest.raises(UserError, match=msg):
             main(stage, "04_score", *base, "--method", "all", "--rho", "0", "--export", export)
+
+
+def test_review_fixes_bom_env_source_repeated_flags_and_drawer_files(stage, synth_h5, foreign, tmp_path):
+    p, demos, _ = foreign
+    # a spreadsheet's CSV: a byte-order mark and blank lines
+    rows = ["demo,subtask,start,end", ""] + [f"demo_{i + 1},pick,0,10\ndemo_{i + 1},place,10,{d['T']}"
+                                             for i, d in enumerate(demos)]
+    (tmp_path / "b.csv").write_bytes(("\n".join(rows) + "\n  \n").encode("utf-8-sig"))
+    b = main(stage, "03_segment", "--data", p, "--out", tmp_path / "s.npz", "--source", "file", "--bounds",
+             tmp_path / "b.csv", "--subtasks", "pick", "place")
+    assert b.shape == (len(demos), 2, 2)
+    # --source env on a file without the heuristic's cues: the env's bounds, nothing to compare with
+    with h5py.File(synth_h5, "a") as f:
+        for n in f["data"]:
+            del f["data"][n]["obs/robot0_gripper_qpos"]
+    main(stage, "03_segment", "--data", synth_h5, "--out", tmp_path / "e.npz", "--source", "env", "--figure", "")
+    # --obs-keys given twice adds up
+    args = stage("05_train_policy").build_parser().parse_args(["--obs-keys", "a", "b", "--obs-keys", "c"])
+    assert args.obs_keys == ["a", "b", "c"]
+    # a file that claims the drawer task must hold its five keys (05 refuses, naming the missing one)
+    from test_policy import train_args
+
+    with h5py.File(synth_h5, "a") as f:
+        f["data"].attrs["env_args"] = '{"env_name": "GiBDrawer", "env_kwargs": {}}'
+    from test_policy import write_mask
+
+    write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    with pytest.raises(UserError, match=r"obs lack \['robot0_gripper_qpos'\]"):
+        stage("05_train_policy").main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt"))
+
+
+def test_export_keeps_compression_multiplies_a_source_beta_and_refuses_before_04_writes(stage, synth_h5, tmp_path):
+    D = load_demos(synth_h5)
+    T = [len(d["actions"]) for d in D["demos"]]
+    with h5py.File(synth_h5, "a") as f:                # a curated file again: its own beta, a gzip camera
+        g = f["data/demo_0"]
+        g["beta"] = np.full(T[0], 0.5, np.float32)
+        g.create_dataset("obs/cam", data=np.zeros((T[0], 4, 4, 3), np.uint8), compression="gzip")
+    ends = np.cumsum(T)
+    export_curated(synth_h5, tmp_path / "c.hdf5", D["demo_names"], np.ones(ends[-1]), ends, "test")
+    with h5py.File(tmp_path / "c.hdf5") as f:
+        assert (f["data/demo_0/beta"][()] == 0.5).all() and f["data/demo_0/obs/cam"].compression == "gzip"
+    # a mask that keeps nothing: 04 refuses before it writes its mask (the export would be empty)
+    from test_score import synth_bed
+
+    synth_bed(synth_h5, tmp_path / "bed.npz")
+    main(stage, "03_segment", "--data", synth_h5, "--out", tmp_path / "seg.npz", "--source", "env", "--figure", "")
+    n_present = int((np.load(tmp_path / "seg.npz")["bounds"][:, :, 1] > np.load(tmp_path / "seg.npz")["bounds"][:, :, 0]).sum())
+    with pytest.raises(UserError, match="keeps no step"):
+        main(stage, "04_score", "--data", synth_h5, "--bed", tmp_path / "bed.npz", "--bed-pool", "none", "--segments",
+             tmp_path / "seg.npz", "--method", "lof", "--rho", n_present, "--out", tmp_path / "mask_lof.npz",
+             "--figures", "", "--export", tmp_path / "x.hdf5")
+    assert not (tmp_path / "mask_lof.npz").exists() and not (tmp_path / "x.hdf5").exists()

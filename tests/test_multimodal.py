@@ -102,3 +102,21 @@ def test_06_labels_a_rollout_by_the_same_rule(stage):
     assert ev.episode_grasp_mode(dict(eef=list(x), obj=[0.0] * 61, grip=list(grip), pick_end=55)) == "b"
     assert ev.episode_grasp_mode(dict(eef=list(x), obj=[0.0] * 61, grip=list(grip), pick_end=None)) == ""
     assert ev.episode_grasp_mode(dict(eef=[0.0] * 61, obj=[0.0] * 61, grip=list(grip), pick_end=55)) == ""
+
+
+def test_a_multimodal_collection_is_its_crowd_twin_but_for_the_modes(c, tmp_path):
+    from gib.io import load_demos
+
+    out = {}
+    for cfg in ("crowd", "multimodal"):
+        out[cfg] = tmp_path / f"{cfg}.hdf5"
+        c.main(c.build_parser().parse_args(["--config", cfg, "--n-lay", "10", "--seed", "4", "--out", str(out[cfg]),
+                                            "--figures", ""]))
+    a, b = (load_demos(out[k], obs_keys=[])["demos"] for k in ("crowd", "multimodal"))
+    # the same users, planned errors and start states (versus_crowd.py pairs on them)
+    assert [(d["operator"], d["seed"]) for d in a] == [(d["operator"], d["seed"]) for d in b]
+    def planned(demos):   # an unplanned failure ("failed") is an outcome, not a plan
+        return [["" if e == "failed" else e for e in d["gt_errors"]] for d in demos]
+    assert planned(a) == planned(b)
+    with h5py.File(out["crowd"]) as f:
+        assert "mode_a" not in f["mask"] and "grasp_mode" not in f["data/demo_0"].attrs

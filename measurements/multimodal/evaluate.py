@@ -30,6 +30,18 @@ with h5py.File(folder / "demos.hdf5", "r") as f:
     mode = np.array([f["data"][n].attrs["grasp_mode"] for n in D["demo_names"]]).astype(str)
 good = np.stack([np.asarray(d["gt_subtask_good"]) for d in D["demos"]])       # (N, 3): 1, 0, -1
 N = len(good)
+# the attribute against the end-effector path (gib.demonstrators.grasp_mode_of), on every good pick
+from gib.demonstrators import grasp_close_step, grasp_mode_of  # noqa: E402
+
+read = []
+with h5py.File(folder / "demos.hdf5", "r") as f:
+    for i, n in enumerate(D["demo_names"]):
+        if good[i, 0] == 1:
+            g = f["data"][n]
+            pick_end = int(np.argmax(g["datagen_info/subtask_term_signals/pick"][()] > 0))
+            close = grasp_close_step(g["actions"][:, 6], pick_end)
+            read.append(grasp_mode_of(g["obs/robot0_eef_pos"][()], g["obs/object"][:, :3], close) == mode[i])
+print(f"grasp_mode_of agrees with the grasp_mode attribute on {sum(read)} of {len(read)} good picks")
 rng = np.random.default_rng(0)
 
 
@@ -48,7 +60,7 @@ def interval(stat, ixs, n_boot=2000):
     return [float(np.quantile(reps, 0.025)), float(np.quantile(reps, 0.975))] if reps else None
 
 
-out = dict(folder=str(folder), demos=N, modes={m: int((mode == m).sum()) for m in ("a", "b")},
+out = dict(folder=str(folder), demos=N, mode_read_from_path=f"{sum(read)}/{len(read)}", modes={m: int((mode == m).sum()) for m in ("a", "b")},
            good_picks={m: int((good[mode == m, 0] == 1).sum()) for m in ("a", "b")},
            good_subtasks={m: int((good[mode == m] == 1).sum()) for m in ("a", "b")}, methods={})
 ia, ib = np.flatnonzero(mode == "a"), np.flatnonzero(mode == "b")
