@@ -258,7 +258,7 @@ def choose_obs_keys(path, mode, obs_keys=None):
     images = [k for k in IMAGE_KEYS if k in left_out] if mode == "auto" else []
     if not lowdim and not images:
         raise UserError(f"{path}: obs has no low-dim key (one vector per step) and no camera of {IMAGE_KEYS} "
-                        f"(--obs {mode}); its keys: {sorted(left_out)}")
+                        f"(--obs {mode}); available: {sorted(left_out)}")
     left_out = {k: w for k, w in left_out.items() if k not in images}
     if mode != "auto":
         left_out.update({k: "a camera; --obs lowdim" for k in IMAGE_KEYS if k in left_out})
