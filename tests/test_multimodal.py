@@ -4,22 +4,7 @@ import numpy as np
 import pytest
 
 from gib.demonstrators import GRASP_MODES, Demonstrator, grasp_close_step, grasp_mode_of, lay_style
-
-
-@pytest.fixture(scope="module")
-def c():
-    from conftest import load_stage
-
-    return load_stage("01_collect")
-
-
-@pytest.fixture(scope="module")
-def env():
-    from gib.env import DrawerEnv
-
-    e = DrawerEnv(seed=0)
-    yield e
-    e.close()
+from test_collect import c, env  # noqa: F401  (the stage and a DrawerEnv, module-scoped fixtures)
 
 
 def mode_demo(c, env, seed, mode, errors=None):
