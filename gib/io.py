@@ -688,14 +688,7 @@ def _read_demos(p, f, obs_keys, made_by):
 
 def obs_keys_of(path, made_by="01_collect.py") -> list:
     """The observation keys of the file's first demo (robomimic layout), without reading any data."""
-    p = require_file(path, made_by)
-    f = _open_h5(p, made_by)
-    try:
-        with f:
-            first = _demo_names(p, f, made_by)[0]
-            return list(f["data"][first]["obs"].keys())
-    except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):
-        raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs (or is truncated): rerun {made_by}") from None
+    return list(obs_layout_of(path, made_by))
 
 
 def obs_layout_of(path, made_by="01_collect.py") -> dict:

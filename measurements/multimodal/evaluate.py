@@ -26,15 +26,14 @@ from gib.io import load_demos, save_json  # noqa: E402
 METHODS = ("gib", "bed", "lof", "deminf")
 folder = Path(sys.argv[1])
 D = load_demos(folder / "demos.hdf5", obs_keys=[])
-with h5py.File(folder / "demos.hdf5", "r") as f:
-    mode = np.array([f["data"][n].attrs["grasp_mode"] for n in D["demo_names"]]).astype(str)
 good = np.stack([np.asarray(d["gt_subtask_good"]) for d in D["demos"]])       # (N, 3): 1, 0, -1
 N = len(good)
-# the attribute against the end-effector path (gib.demonstrators.grasp_mode_of), on every good pick
+# the attribute, and the same read from the end-effector path (gib.demonstrators.grasp_mode_of) on every good pick
 from gib.demonstrators import grasp_close_step, grasp_mode_of  # noqa: E402
 
 read = []
 with h5py.File(folder / "demos.hdf5", "r") as f:
+    mode = np.array([f["data"][n].attrs["grasp_mode"] for n in D["demo_names"]]).astype(str)
     for i, n in enumerate(D["demo_names"]):
         if good[i, 0] == 1:
             g = f["data"][n]
