@@ -697,7 +697,8 @@ def obs_layout_of(path, made_by="01_collect.py") -> dict:
     f = _open_h5(p, made_by)
     try:
         with f:
-            g = f["data"][_demo_names(p, f, made_by)[0]]["obs"]
+            first = _demo_names(p, f, made_by)[0]     # first: its one-line errors (no 'data' group, ...)
+            g = f["data"][first]["obs"]
             return {k: (tuple(g[k].shape[1:]), g[k].dtype.kind) for k in g.keys()}
     except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):
         raise UserError(f"{p} is not a robomimic HDF5 with data/demo_*/obs (or is truncated): rerun {made_by}") from None
