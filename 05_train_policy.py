@@ -60,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=DEFAULTS.width, help="mlp: hidden width")
     p.add_argument("--depth", type=int, default=DEFAULTS.depth, help="mlp: number of residual blocks")
     p.add_argument("--down-dims", type=int, nargs="+", default=list(DEFAULTS.down_dims), help="unet: channel widths")
+    p.add_argument("--kernel-size", type=int, default=DEFAULTS.kernel_size, help="unet: the 1-D convolutions' kernel (odd)")
     p.add_argument("--obs-keys", nargs="+", action="extend", default=None, metavar="KEY",
                    help="the low-dim obs keys the policy sees; default: every low-dim key of --data (01's five)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
@@ -81,6 +82,8 @@ def check_args(args):
         raise UserError(f"--lr {args.lr} must be a positive number")
     if not args.down_dims or min(args.down_dims) < 1 or max(args.down_dims) > 2**14 or len(args.down_dims) > 8:
         raise UserError(f"--down-dims {args.down_dims} must be 1 to 8 channel widths in [1, {2**14}]")
+    if not (1 <= args.kernel_size <= 63 and args.kernel_size % 2 == 1):
+        raise UserError(f"--kernel-size {args.kernel_size} must be odd and in [1, 63] (the chunk keeps its length)")
     if args.denoiser == "unet" and any(w % DEFAULTS.n_groups for w in args.down_dims):
         raise UserError(f"--down-dims {' '.join(map(str, args.down_dims))}: the U-Net's GroupNorm needs every width "
                         f"divisible by {DEFAULTS.n_groups} (e.g. 32 64 128)")
@@ -151,7 +154,8 @@ def main(args):
     O, A, sw = data["O"], data["A"], data["step_weight"]
 
     cfg = PolicyConfig(obs_dim=O.shape[1], action_dim=A.shape[1], denoiser=args.denoiser, width=args.width,
-                       depth=args.depth, down_dims=tuple(args.down_dims), obs_keys=data["obs_keys"])
+                       depth=args.depth, down_dims=tuple(args.down_dims), kernel_size=args.kernel_size,
+                       obs_keys=data["obs_keys"])
     state_rows, obs_rows, act_rows = window_indices(data["ends"], cfg.obs_horizon, cfg.pred_horizon)
 
     # Eq. (2): beta_ij of the subtask each sample's state lies in. Samples with beta = 0 are never drawn.

@@ -120,12 +120,24 @@ def test_both_denoisers_train_and_reload(stage, synth_h5, tmp_path, denoiser):
     assert isinstance(pol.net, {"mlp": MLPDenoiser, "unet": ConditionalUnet1D}[denoiser])
 
 
+def test_kernel_size_reaches_the_unet_and_its_checkpoint(stage, synth_h5, tmp_path):
+    from gib.diffusion import load_policy
+
+    write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
+    stage("05_train_policy").main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt",
+                                             extra=["--kernel-size", "3"]))
+    pol, _ = load_policy(tmp_path / "p.pt")
+    convs = [m for m in pol.net.modules() if isinstance(m, torch.nn.Conv1d) and m.kernel_size[0] > 1]
+    assert pol.cfg.kernel_size == 3 and convs and all(m.kernel_size == (3,) for m in convs)
+
+
 @pytest.mark.parametrize("flags, msg", [
     (["--batch-size", "0"], "--batch-size 0 must be in .1, "),
     (["--lr", "-1"], "--lr -1.0 must be a positive number"),
     (["--down-dims", "0"], "--down-dims .0. must be 1 to 8 channel widths"),
     (["--denoiser", "unet", "--down-dims", "3"], "GroupNorm needs every width divisible by 8"),
     (["--width", "0"], "--width 0 must be in .1, "),
+    (["--kernel-size", "4"], "--kernel-size 4 must be odd"),
     (["--device", "tpu"], "--device 'tpu': use auto, cpu or cuda"),
 ])
 def test_flag_ranges_are_one_line_errors(stage, synth_h5, tmp_path, flags, msg):
