@@ -1,5 +1,6 @@
 """Stages 05 and 06: Eq. (2) sample weighting, checkpoint, batched rollouts, summary table, rho sweep."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -466,3 +467,21 @@ def test_method_sort_key_orders_variants_numerically(stage):
     assert got.index("all") < got.index("lof") < got.index("gib")
     assert [n for n in got if n.startswith("gib@")] == ["gib@rho 30", "gib@rho 53", "gib@rho 120"]
     assert got.index("gib") < got.index("gib@rho 30")
+
+
+def test_a_checkpoint_of_todays_recipe_still_loads_and_evaluates(stage, tmp_path):
+    """tests/fixtures/policy_unet_2026-12-20.pt was written by 05 at commit 10a750f (2026-12-20): today's
+    recipe (U-Net, Tp 16, To 2, kernel 5, epsilon prediction) shrunk to widths 8-16 and 3 steps, trained on a
+    3-demo collection of 01 (expert-rich, seed 0). Whatever the recipe becomes, 06 must still read it."""
+    from gib.diffusion import load_policy
+
+    src = Path(__file__).parent / "fixtures" / "policy_unet_2026-12-20.pt"
+    pol, meta = load_policy(src)
+    assert pol.cfg.denoiser == "unet" and pol.cfg.down_dims == (8, 16) and pol.cfg.kernel_size == 5
+    assert meta["steps"] == 3 and meta["mask_method"] == "all"
+    ev = stage("06_eval")
+    out = tmp_path / "eval_all_s0.json"
+    ev.main(ev.build_parser().parse_args(["--policy", str(src), "--episodes", "1", "--out", str(out),
+                                          "--max-steps", "10", "--ddim-steps", "2"]))
+    r = json.loads(out.read_text())
+    assert r["episodes"] == 1 and r["train_steps"] == 3 and r["denoiser"] == "unet 8-16"
