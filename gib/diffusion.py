@@ -11,7 +11,8 @@ laptop CPU, but keeps the parts that make it a Diffusion Policy:
     a residual MLP over the flattened chunk (`MLPDenoiser`, `--denoiser mlp`) costs
     a quarter of its CPU time per step but, measured on this task, learns far less
     per step and per CPU-minute (docs/training_budget.md);
-  * DDPM training with K = 100 noising steps and epsilon prediction;
+  * DDPM training with K = 100 noising steps and epsilon prediction (every noising step weighted alike,
+    DDPM's "simple" loss; `--loss-weight min-snr` weights step k by min(SNR_k, gamma) / SNR_k instead);
   * an exponential moving average (EMA) of the weights, used for inference;
   * a few-step DDIM sampler (deterministic, eta = 0) for inference;
   * a min/max normaliser to [-1, 1] fitted on the kept training data.
@@ -56,6 +57,8 @@ class PolicyConfig:
     kernel_size: int = 5         # unet
     n_groups: int = 8            # unet: GroupNorm groups
     step_emb_dim: int = 64       # sinusoidal embedding of the noising step k
+    loss_weight: str = "uniform"  # per noising step: "uniform" (DDPM's simple loss) or "min-snr" (Hang et al. 2023)
+    snr_gamma: float = 5.0       # min-snr: the SNR above which a step's weight falls as gamma / SNR
     obs_keys: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -140,6 +143,10 @@ class NoiseSchedule:
         self.b = torch.tensor(b, dtype=torch.float64)
         self.alpha = 1.0 - self.b
         self.alpha_bar = torch.cumprod(self.alpha, 0)
+
+    def snr(self):
+        """Signal-to-noise ratio of x_k: SNR_k = alpha_bar_k / (1 - alpha_bar_k), (K,) float64."""
+        return self.alpha_bar / (1.0 - self.alpha_bar)
 
     def q_sample(self, x0, k, eps):
         """Sample x_k ~ q(x_k | x_0) = N(sqrt(alpha_bar_k) x_0, (1 - alpha_bar_k) I)."""
@@ -290,7 +297,8 @@ class DiffusionPolicy(nn.Module):
         return self.obs_norm.normalize(obs).flatten(1)
 
     def per_sample_loss(self, obs, actions, elem_weight=None, generator=None):
-        """DDPM epsilon-prediction loss of each sample: mean over (Tp, Da) of (eps - eps_theta)^2.
+        """DDPM epsilon-prediction loss of each sample: mean over (Tp, Da) of (eps - eps_theta)^2, times the
+        noising step's weight (1, or min(SNR_k, gamma) / SNR_k with cfg.loss_weight "min-snr").
 
         obs (B, To, obs_dim), actions (B, Tp, Da) raw; elem_weight (B, Tp) optional
         per-action weights inside the chunk (0 = this action is never imitated).
@@ -301,6 +309,11 @@ class DiffusionPolicy(nn.Module):
         eps = torch.randn(x0.shape, device=x0.device, generator=generator)
         xk = self.schedule.q_sample(x0, k, eps)
         err = (self.net(xk, k, self.cond(obs)) - eps).pow(2).mean(-1)  # (B, Tp)
+        if self.cfg.loss_weight == "min-snr":
+            # Min-SNR-gamma (Hang et al. 2023) for epsilon prediction: step k's loss times min(SNR_k, gamma) / SNR_k,
+            # so the nearly clean steps (SNR_k > gamma), whose noise is hardest to tell and matters least, weigh less
+            snr = self.schedule.snr().to(x0.device)[k]
+            err = err * (snr.clamp(max=self.cfg.snr_gamma) / snr).float()[:, None]
         if elem_weight is None:
             return err.mean(-1)
         return (err * elem_weight).sum(-1) / elem_weight.shape[-1]
@@ -395,6 +408,8 @@ def check_checkpoint(ck, path) -> None:
     check_field(c.get("action_horizon"), f("config", "action_horizon"), "int", 1,
                 c["pred_horizon"] - c["obs_horizon"] + 1, fix=fix + " (the executed actions must lie in the chunk)")
     check_field(c.get("denoiser", "unet"), f("config", "denoiser"), "str", choices=("unet", "mlp"), fix=fix)
+    check_field(c.get("loss_weight"), f("config", "loss_weight"), "str", choices=("uniform", "min-snr"), fix=fix)
+    check_field(c.get("snr_gamma"), f("config", "snr_gamma"), "real", 1e-6, 1e6, fix=fix)
     dims = c.get("down_dims")
     if not (isinstance(dims, (list, tuple)) and dims and all(isinstance(d, int) and not isinstance(d, bool)
                                                             and 1 <= d <= 2**14 for d in dims)):

@@ -65,10 +65,11 @@ def test_normalizer_maps_range_to_minus_one_one_and_back():
     np.testing.assert_allclose(n2.normalize(x).numpy(), y.numpy())
 
 
-DENOISERS = [dict(denoiser="unet"), dict(denoiser="mlp", width=64, depth=2)]
+DENOISERS = [dict(denoiser="unet"), dict(denoiser="mlp", width=64, depth=2), dict(denoiser="unet", loss_weight="min-snr")]
+IDS = ["unet", "mlp", "unet-min-snr"]
 
 
-@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+@pytest.mark.parametrize("den", DENOISERS, ids=IDS)
 def test_network_output_shape_and_condition_changes_output(den):
     cfg = PolicyConfig(obs_dim=5, action_dim=7, down_dims=(16, 32, 64), **den)
     pol = DiffusionPolicy(cfg, Normalizer(torch.zeros(5), torch.ones(5)), Normalizer(-torch.ones(7), torch.ones(7)))
@@ -79,7 +80,7 @@ def test_network_output_shape_and_condition_changes_output(den):
     assert not torch.allclose(out, pol.net(x, k, torch.ones(3, 10)))  # FiLM conditioning is wired in
 
 
-@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+@pytest.mark.parametrize("den", DENOISERS, ids=IDS)
 def test_sampler_recovers_two_modes_of_a_1d_action_distribution(den):
     """Actions are +0.6 or -0.6 (50/50) for the same observation: a regressor would predict ~0,
     the diffusion sampler must produce both modes and (almost) nothing in between."""
@@ -110,7 +111,7 @@ def test_sampler_recovers_two_modes_of_a_1d_action_distribution(den):
     assert (torch.sign(a) == torch.sign(a[:, :1])).float().mean().item() > 0.95
 
 
-@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+@pytest.mark.parametrize("den", DENOISERS, ids=IDS)
 def test_zero_weight_sample_contributes_no_gradient(den):
     cfg = PolicyConfig(obs_dim=4, action_dim=7, down_dims=(16, 32), **den)
     pol = DiffusionPolicy(cfg, Normalizer(torch.zeros(4), torch.ones(4)), Normalizer(-torch.ones(7), torch.ones(7)))
@@ -147,7 +148,7 @@ def test_ema_warmup_and_tracking():
     assert e.decay() == pytest.approx(0.999)
 
 
-@pytest.mark.parametrize("den", DENOISERS, ids=["unet", "mlp"])
+@pytest.mark.parametrize("den", DENOISERS, ids=IDS)
 def test_checkpoint_round_trip(tmp_path, den):
     from gib.io import save_torch
 
@@ -167,6 +168,29 @@ def test_checkpoint_round_trip(tmp_path, den):
     o = torch.randn(2, 2, 3)
     torch.testing.assert_close(pol2.sample(o, generator=torch.Generator().manual_seed(0)),
                                ema.model.sample(o, generator=torch.Generator().manual_seed(0)))
+
+
+def test_min_snr_weights_each_sample_by_its_noising_step():
+    """--loss-weight min-snr: each sample's loss is the uniform loss times min(SNR_k, gamma) / SNR_k, with
+    SNR_k = alpha_bar_k / (1 - alpha_bar_k) from the cosine schedule's closed form (alpha_bar_k = f(k+1) / f(0))."""
+    rng = np.random.default_rng(0)
+    norms = (Normalizer.fit(rng.normal(size=(20, 3))), Normalizer.fit(rng.normal(size=(20, 7))))
+    torch.manual_seed(0)
+    uni = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32)), *norms)
+    msnr = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32), loss_weight="min-snr", snr_gamma=5.0), *norms)
+    msnr.net.load_state_dict(uni.net.state_dict())
+    B = 64
+    obs, act = torch.randn(B, 2, 3), torch.randn(B, 16, 7)
+    l_uni = uni.per_sample_loss(obs, act, generator=torch.Generator().manual_seed(7))
+    l_snr = msnr.per_sample_loss(obs, act, generator=torch.Generator().manual_seed(7))
+    k = torch.randint(0, 100, (B,), generator=torch.Generator().manual_seed(7)).numpy()   # the same draw as the loss's
+    f = lambda u: math.cos((u / 100 + 0.008) / 1.008 * math.pi / 2) ** 2  # noqa: E731
+    ab = np.array([f(kk + 1) / f(0) for kk in k])
+    snr = ab / (1 - ab)
+    hand = np.minimum(snr, 5.0) / snr
+    ok = k < 90                      # the closed form holds where the schedule's b was not clipped at 0.999
+    assert ok.sum() > 40 and (hand[ok] < 1).any() and (hand[ok] == 1).any()   # both regimes are in the batch
+    np.testing.assert_allclose(l_snr.detach().numpy()[ok], (l_uni.detach().numpy() * hand)[ok], rtol=1e-5)
 
 
 def test_training_step_flops_of_a_tiny_mlp_match_a_hand_count():
