@@ -143,10 +143,7 @@ class NoiseSchedule:
         self.b = torch.tensor(b, dtype=torch.float64)
         self.alpha = 1.0 - self.b
         self.alpha_bar = torch.cumprod(self.alpha, 0)
-
-    def snr(self):
-        """Signal-to-noise ratio of x_k: SNR_k = alpha_bar_k / (1 - alpha_bar_k), (K,) float64."""
-        return self.alpha_bar / (1.0 - self.alpha_bar)
+        self.snr = self.alpha_bar / (1.0 - self.alpha_bar)   # signal-to-noise ratio of x_k, (K,) float64
 
     def q_sample(self, x0, k, eps):
         """Sample x_k ~ q(x_k | x_0) = N(sqrt(alpha_bar_k) x_0, (1 - alpha_bar_k) I)."""
@@ -312,7 +309,7 @@ class DiffusionPolicy(nn.Module):
         if self.cfg.loss_weight == "min-snr":
             # Min-SNR-gamma (Hang et al. 2023) for epsilon prediction: step k's loss times min(SNR_k, gamma) / SNR_k,
             # so the nearly clean steps (SNR_k > gamma), whose noise is hardest to tell and matters least, weigh less
-            snr = self.schedule.snr().to(x0.device)[k]
+            snr = self.schedule.snr.to(x0.device)[k]
             err = err * (snr.clamp(max=self.cfg.snr_gamma) / snr).float()[:, None]
         if elem_weight is None:
             return err.mean(-1)
@@ -405,6 +402,8 @@ def check_checkpoint(ck, path) -> None:
                         ("width", 1, 2**16), ("depth", 1, 256), ("kernel_size", 1, 63), ("n_groups", 1, 1024),
                         ("step_emb_dim", 2, 2**14)):
         check_field(c.get(key), f("config", key), "int", lo, hi, fix=fix)
+    if c["kernel_size"] % 2 == 0:   # an even kernel would change the chunk's length in the U-Net
+        raise UserError(f"{f('config', 'kernel_size')} is {c['kernel_size']}, not odd: {fix}")
     check_field(c.get("action_horizon"), f("config", "action_horizon"), "int", 1,
                 c["pred_horizon"] - c["obs_horizon"] + 1, fix=fix + " (the executed actions must lie in the chunk)")
     check_field(c.get("denoiser", "unet"), f("config", "denoiser"), "str", choices=("unet", "mlp"), fix=fix)

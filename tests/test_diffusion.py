@@ -160,6 +160,7 @@ def test_checkpoint_round_trip(tmp_path, den):
             p.add_(0.01)
     save_torch(tmp_path / "p.pt", make_checkpoint(pol, ema, mask_method="gib", seed=4, env_args={"env_name": "X"}))
     pol2, meta = load_policy(tmp_path / "p.pt")
+    assert pol2.cfg == cfg
     assert meta["mask_method"] == "gib" and meta["seed"] == 4 and meta["env_args"] == {"env_name": "X"}
     # loads the EMA weights, not the raw ones
     for pa, pb in zip(pol2.net.parameters(), ema.model.net.parameters()):

@@ -474,7 +474,10 @@ def test_method_sort_key_orders_variants_numerically(stage):
 def test_a_checkpoint_of_todays_recipe_still_loads_and_evaluates(stage, tmp_path):
     """tests/fixtures/policy_unet_2026-12-20.pt was written by 05 at commit 10a750f (2026-12-20): today's
     recipe (U-Net, Tp 16, To 2, kernel 5, epsilon prediction) shrunk to widths 8-16 and 3 steps, trained on a
-    3-demo collection of 01 (expert-rich, seed 0). Whatever the recipe becomes, 06 must still read it."""
+    3-demo collection of 01 (expert-rich, seed 0). Whatever the recipe becomes, 06 must still read it. Made by
+    01_collect.py --config expert-rich --n-expert 2 --n-lay 1 --seed 0 --out demos.hdf5 --figures '', a mask of
+    ones (write_mask, method 'all') and 05_train_policy.py --steps 3 --warmup 1 --down-dims 8 16 --batch-size 8
+    --threads 1."""
     from gib.diffusion import load_policy
 
     src = Path(__file__).parent / "fixtures" / "policy_unet_2026-12-20.pt"
