@@ -32,7 +32,7 @@ NPROC    := $(shell nproc 2>/dev/null || echo 2)
 JOBS     ?= $(NPROC)
 THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm headroom foreign multimodal figures clean FORCE
+.PHONY: reproduce test venv rho-sweep learning-curve harm headroom foreign multimodal multimodal-policies figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
 venv: $(VENV)/.installed
@@ -303,6 +303,11 @@ foreign: $(VENV)/.installed
 # the multimodal detection study (docs/multimodal.md): scratch in mm/, tables in measurements/multimodal/
 multimodal: $(VENV)/.installed
 	bash measurements/multimodal/run.sh mm
+
+# its policies (24 at 05's default, about 10 h on 2 cores): JOBS lanes, then the table into mm/policies.txt
+multimodal-policies: multimodal
+	for l in $$(seq 0 $$(($(JOBS) - 1))); do JOBS=$(JOBS) bash measurements/multimodal/policies.sh mm $$l & done; wait
+	$(PY) measurements/multimodal/policies.py mm > mm/policies.txt && cat mm/policies.txt
 
 figures:
 	test -d $(FIG) || { echo "no $(FIG)/: run make reproduce$(if $(P), CONFIG=$(CONFIG)) first"; exit 2; }
