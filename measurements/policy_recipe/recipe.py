@@ -33,6 +33,7 @@ RECIPES = {                      # recipe tag -> (label, 05 flags)
     "b64n6000": ("batch 64, 6000 steps", "--batch-size 64 --steps 6000"),
     "b64": ("batch 64, 12000 steps", "--batch-size 64"),
     "mlp512n6800": ("MLP 512 x 3, batch 128, 6800 steps", "--denoiser mlp --width 512 --steps 6800"),
+    "u16n11000": ("U-Net 16-32-64, batch 128, 11000 steps", "--down-dims 16 32 64 --steps 11000"),
 }
 
 
