@@ -65,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the noising steps' weights in the denoising loss: uniform (DDPM's simple loss) or min-snr "
                         f"(Min-SNR-gamma, gamma {DEFAULTS.snr_gamma:g}: min(SNR_k, gamma) / SNR_k; a recipe candidate, "
                         "docs/policy_recipe.md)")
+    p.add_argument("--prediction", choices=["epsilon", "v"], default=DEFAULTS.prediction,
+                   help="the denoiser's target: epsilon (the noise, DDPM's and Diffusion Policy's) or v "
+                        "(sqrt(alpha_bar) eps - sqrt(1 - alpha_bar) x0, Salimans & Ho 2022; a recipe candidate, "
+                        "docs/policy_recipe.md)")
     p.add_argument("--obs-keys", nargs="+", action="extend", default=None, metavar="KEY",
                    help="the low-dim obs keys the policy sees; default: every low-dim key of --data (01's five)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
@@ -159,7 +163,8 @@ def main(args):
 
     cfg = PolicyConfig(obs_dim=O.shape[1], action_dim=A.shape[1], denoiser=args.denoiser, width=args.width,
                        depth=args.depth, down_dims=tuple(args.down_dims), kernel_size=args.kernel_size,
-                       loss_weight=args.loss_weight, obs_keys=data["obs_keys"])
+                       loss_weight=args.loss_weight, prediction=args.prediction,
+                       obs_keys=data["obs_keys"])
     state_rows, obs_rows, act_rows = window_indices(data["ends"], cfg.obs_horizon, cfg.pred_horizon)
 
     # Eq. (2): beta_ij of the subtask each sample's state lies in. Samples with beta = 0 are never drawn.

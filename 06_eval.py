@@ -231,12 +231,13 @@ def eval_seeds(n, used) -> list:
 
 
 def denoiser_label(cfg) -> str:
-    """'unet 32-64-128' (' k3' added for a kernel other than 5) or 'mlp 256x3', and ' min-snr' for that loss
-    weighting: the denoiser, its size and its objective, as the learning curve names its lines."""
+    """'unet 32-64-128' (' k3' added for a kernel other than 5) or 'mlp 256x3', then ' v-pred' and ' min-snr'
+    for those objectives: the denoiser, its size and its objective, as the learning curve names its lines."""
     from gib.diffusion import PolicyConfig
 
     default = PolicyConfig(obs_dim=0)
-    obj = "" if cfg.loss_weight == default.loss_weight else f" {cfg.loss_weight}"
+    obj = ("" if cfg.prediction == default.prediction else f" {cfg.prediction}-pred") + \
+        ("" if cfg.loss_weight == default.loss_weight else f" {cfg.loss_weight}")
     if cfg.denoiser == "unet":
         k = "" if cfg.kernel_size == default.kernel_size else f" k{cfg.kernel_size}"
         return "unet " + "-".join(str(c) for c in cfg.down_dims) + k + obj

@@ -12,7 +12,8 @@ laptop CPU, but keeps the parts that make it a Diffusion Policy:
     a quarter of its CPU time per step but, measured on this task, learns far less
     per step and per CPU-minute (docs/training_budget.md);
   * DDPM training with K = 100 noising steps and epsilon prediction (every noising step weighted alike,
-    DDPM's "simple" loss; `--loss-weight min-snr` weights step k by min(SNR_k, gamma) / SNR_k instead);
+    DDPM's "simple" loss; `--loss-weight min-snr` weights step k by min(SNR_k, gamma) / SNR_k instead;
+    `--prediction v` predicts v = sqrt(alpha_bar_k) eps - sqrt(1 - alpha_bar_k) x_0, Salimans & Ho 2022);
   * an exponential moving average (EMA) of the weights, used for inference;
   * a few-step DDIM sampler (deterministic, eta = 0) for inference;
   * a min/max normaliser to [-1, 1] fitted on the kept training data.
@@ -59,6 +60,7 @@ class PolicyConfig:
     step_emb_dim: int = 64       # sinusoidal embedding of the noising step k
     loss_weight: str = "uniform"  # per noising step: "uniform" (DDPM's simple loss) or "min-snr" (Hang et al. 2023)
     snr_gamma: float = 5.0       # min-snr: the SNR above which a step's weight falls as gamma / SNR
+    prediction: str = "epsilon"  # the denoiser's target: "epsilon" (the noise, DDPM's) or "v" (Salimans & Ho 2022)
     obs_keys: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -149,6 +151,12 @@ class NoiseSchedule:
         """Sample x_k ~ q(x_k | x_0) = N(sqrt(alpha_bar_k) x_0, (1 - alpha_bar_k) I)."""
         ab = self.alpha_bar.to(x0.device)[k].float().view(-1, *([1] * (x0.dim() - 1)))
         return ab.sqrt() * x0 + (1.0 - ab).sqrt() * eps
+
+    def v_target(self, x0, k, eps):
+        """v = sqrt(alpha_bar_k) eps - sqrt(1 - alpha_bar_k) x_0, the v-prediction target. Its error weighs the
+        epsilon error by (SNR_k + 1) / SNR_k, so the noisiest steps, which the sampler reads first, weigh most."""
+        ab = self.alpha_bar.to(x0.device)[k].float().view(-1, *([1] * (x0.dim() - 1)))
+        return ab.sqrt() * eps - (1.0 - ab).sqrt() * x0
 
     def ddim_timesteps(self, n: int) -> list:
         """n evenly spaced noising indices, from K-1 down to 0."""
@@ -294,8 +302,10 @@ class DiffusionPolicy(nn.Module):
         return self.obs_norm.normalize(obs).flatten(1)
 
     def per_sample_loss(self, obs, actions, elem_weight=None, generator=None):
-        """DDPM epsilon-prediction loss of each sample: mean over (Tp, Da) of (eps - eps_theta)^2, times the
-        noising step's weight (1, or min(SNR_k, gamma) / SNR_k with cfg.loss_weight "min-snr").
+        """DDPM loss of each sample: mean over (Tp, Da) of (eps - eps_theta)^2 (cfg.prediction "epsilon") or of
+        (v - v_theta)^2 ("v"), times the noising step's weight (1, or with cfg.loss_weight "min-snr"
+        min(SNR_k, gamma) / SNR_k for epsilon and min(SNR_k, gamma) / (SNR_k + 1) for v: the same weight on the
+        epsilon error either way).
 
         obs (B, To, obs_dim), actions (B, Tp, Da) raw; elem_weight (B, Tp) optional
         per-action weights inside the chunk (0 = this action is never imitated).
@@ -305,12 +315,15 @@ class DiffusionPolicy(nn.Module):
         k = torch.randint(0, self.schedule.K, (B,), device=x0.device, generator=generator)
         eps = torch.randn(x0.shape, device=x0.device, generator=generator)
         xk = self.schedule.q_sample(x0, k, eps)
-        err = (self.net(xk, k, self.cond(obs)) - eps).pow(2).mean(-1)  # (B, Tp)
+        target = eps if self.cfg.prediction == "epsilon" else self.schedule.v_target(x0, k, eps)
+        err = (self.net(xk, k, self.cond(obs)) - target).pow(2).mean(-1)  # (B, Tp)
         if self.cfg.loss_weight == "min-snr":
-            # Min-SNR-gamma (Hang et al. 2023) for epsilon prediction: step k's loss times min(SNR_k, gamma) / SNR_k,
-            # so the nearly clean steps (SNR_k > gamma), whose noise is hardest to tell and matters least, weigh less
+            # Min-SNR-gamma (Hang et al. 2023): step k's loss times min(SNR_k, gamma) / SNR_k for epsilon prediction
+            # (/ (SNR_k + 1) for v), so the nearly clean steps (SNR_k > gamma), whose noise is hardest to tell and
+            # matters least, weigh less
             snr = self.schedule.snr.to(x0.device)[k]
-            err = err * (snr.clamp(max=self.cfg.snr_gamma) / snr).float()[:, None]
+            denom = snr if self.cfg.prediction == "epsilon" else snr + 1
+            err = err * (snr.clamp(max=self.cfg.snr_gamma) / denom).float()[:, None]
         if elem_weight is None:
             return err.mean(-1)
         return (err * elem_weight).sum(-1) / elem_weight.shape[-1]
@@ -332,9 +345,13 @@ class DiffusionPolicy(nn.Module):
         ks = S.ddim_timesteps(num_steps or cfg.num_infer_steps)
         for i, k in enumerate(ks):
             kk = torch.full((B,), k, device=obs.device, dtype=torch.long)
-            eps = self.net(x, kk, c)  # eps_theta(x_k, k, obs)
-            # the predicted clean chunk: x0_hat = (x_k - sqrt(1 - ab_k) eps) / sqrt(ab_k), clipped to the data range
-            x0 = ((x - (1 - ab[k]).sqrt() * eps) / ab[k].sqrt()).clamp(-1, 1)
+            out = self.net(x, kk, c)  # eps_theta(x_k, k, obs), or v_theta
+            if cfg.prediction == "epsilon":
+                # the predicted clean chunk: x0_hat = (x_k - sqrt(1 - ab_k) eps) / sqrt(ab_k), clipped to the data range
+                x0 = ((x - (1 - ab[k]).sqrt() * out) / ab[k].sqrt()).clamp(-1, 1)
+            else:
+                # from v: x0_hat = sqrt(ab_k) x_k - sqrt(1 - ab_k) v (no division by a small sqrt(ab_k)), clipped
+                x0 = (ab[k].sqrt() * x - (1 - ab[k]).sqrt() * out).clamp(-1, 1)
             ab_prev = ab[ks[i + 1]] if i + 1 < len(ks) else torch.tensor(1.0, device=obs.device)
             # the noise that x0_hat implies: eps = (x_k - sqrt(ab_k) x0_hat) / sqrt(1 - ab_k)
             # (re-derived from the clipped x0_hat, so the update stays consistent)
@@ -409,6 +426,7 @@ def check_checkpoint(ck, path) -> None:
     check_field(c.get("denoiser", "unet"), f("config", "denoiser"), "str", choices=("unet", "mlp"), fix=fix)
     check_field(c.get("loss_weight"), f("config", "loss_weight"), "str", choices=("uniform", "min-snr"), fix=fix)
     check_field(c.get("snr_gamma"), f("config", "snr_gamma"), "real", 1e-6, 1e6, fix=fix)
+    check_field(c.get("prediction"), f("config", "prediction"), "str", choices=("epsilon", "v"), fix=fix)
     dims = c.get("down_dims")
     if not (isinstance(dims, (list, tuple)) and dims and all(isinstance(d, int) and not isinstance(d, bool)
                                                             and 1 <= d <= 2**14 for d in dims)):

@@ -65,8 +65,9 @@ def test_normalizer_maps_range_to_minus_one_one_and_back():
     np.testing.assert_allclose(n2.normalize(x).numpy(), y.numpy())
 
 
-DENOISERS = [dict(denoiser="unet"), dict(denoiser="mlp", width=64, depth=2), dict(denoiser="unet", loss_weight="min-snr")]
-IDS = ["unet", "mlp", "unet-min-snr"]
+DENOISERS = [dict(denoiser="unet"), dict(denoiser="mlp", width=64, depth=2), dict(denoiser="unet", loss_weight="min-snr"),
+             dict(denoiser="unet", prediction="v"), dict(denoiser="unet", prediction="v", loss_weight="min-snr")]
+IDS = ["unet", "mlp", "unet-min-snr", "unet-v", "unet-v-min-snr"]
 
 
 @pytest.mark.parametrize("den", DENOISERS, ids=IDS)
@@ -192,6 +193,48 @@ def test_min_snr_weights_each_sample_by_its_noising_step():
     ok = k < 90                      # the closed form holds where the schedule's b was not clipped at 0.999
     assert ok.sum() > 40 and (hand[ok] < 1).any() and (hand[ok] == 1).any()   # both regimes are in the batch
     np.testing.assert_allclose(l_snr.detach().numpy()[ok], (l_uni.detach().numpy() * hand)[ok], rtol=1e-5)
+
+
+def test_v_prediction_targets_v_and_its_sampler_inverts_it():
+    """--prediction v: the loss's target is v = sqrt(ab_k) eps - sqrt(1 - ab_k) x0 (hand formula, float64 cosine
+    closed form), and a denoiser that outputs the true v makes one DDIM step from any x_k return x0 itself."""
+    norms = (Normalizer(torch.zeros(3), torch.ones(3)), Normalizer(-torch.ones(7), torch.ones(7)))
+    pol = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32), prediction="v"), *norms)
+    B = 32
+    g = torch.Generator().manual_seed(5)
+    x0 = torch.rand(B, 16, 7, generator=g) * 1.6 - 0.8          # inside [-1, 1], so the sampler's clip is idle
+    k = torch.randint(0, 90, (B,), generator=g)
+    eps = torch.randn(B, 16, 7, generator=g)
+    f = lambda u: math.cos((u / 100 + 0.008) / 1.008 * math.pi / 2) ** 2  # noqa: E731
+    ab = torch.tensor([f(kk + 1) / f(0) for kk in k.tolist()], dtype=torch.float64)[:, None, None]
+    v_hand = ab.sqrt() * eps.double() - (1 - ab).sqrt() * x0.double()
+    torch.testing.assert_close(pol.schedule.v_target(x0, k, eps).double(), v_hand, atol=1e-5, rtol=1e-5)
+    # the loss is (v_theta - v)^2: 0 for a net that outputs the v of the loss's own draw of k and eps, not for eps
+    obs, acts = torch.zeros(B, 2, 3), x0   # the action normaliser is the identity on [-1, 1]
+    g = torch.Generator().manual_seed(9)
+    k9 = torch.randint(0, 100, (B,), generator=g)
+    eps9 = torch.randn(x0.shape, generator=g)   # the loss's draws, in its order
+    for out, zero in ((pol.schedule.v_target(x0, k9, eps9), True), (eps9, False)):
+        pol.net = _Fixed(out)
+        loss = pol.per_sample_loss(obs, acts, generator=torch.Generator().manual_seed(9))
+        assert bool(loss.abs().max() < 1e-10) == zero
+    # one DDIM step from x_k at k = 99 with the true v lands on x0 (the last step's ab_prev is 1)
+    kk = torch.full((B,), 99, dtype=torch.long)
+    xK = pol.schedule.q_sample(x0, kk, eps)
+    pol.net = _Fixed(pol.schedule.v_target(x0, kk, eps))
+    out = pol.sample(obs, num_steps=1, noise=xK)
+    torch.testing.assert_close(out, x0, atol=2e-4, rtol=0)
+
+
+class _Fixed(torch.nn.Module):
+    """A stand-in denoiser that returns a fixed tensor whatever its input."""
+
+    def __init__(self, out):
+        super().__init__()
+        self.out = out
+
+    def forward(self, x, k, cond):
+        return self.out
 
 
 def test_training_step_flops_of_a_tiny_mlp_match_a_hand_count():

@@ -121,15 +121,16 @@ def test_both_denoisers_train_and_reload(stage, synth_h5, tmp_path, denoiser):
     assert isinstance(pol.net, {"mlp": MLPDenoiser, "unet": ConditionalUnet1D}[denoiser])
 
 
-def test_kernel_size_and_loss_weight_reach_the_unet_and_its_checkpoint(stage, synth_h5, tmp_path):
+def test_kernel_size_loss_weight_and_prediction_reach_the_unet_and_its_checkpoint(stage, synth_h5, tmp_path):
     from gib.diffusion import load_policy
 
     write_mask(synth_h5, tmp_path / "m.npz", lambda d: np.ones(3))
     stage("05_train_policy").main(train_args(stage, synth_h5, tmp_path / "m.npz", tmp_path / "p.pt",
-                                             extra=["--kernel-size", "3", "--loss-weight", "min-snr"]))
+                                             extra=["--kernel-size", "3", "--loss-weight", "min-snr",
+                                                    "--prediction", "v"]))
     pol, _ = load_policy(tmp_path / "p.pt")
-    assert pol.cfg.loss_weight == "min-snr"
-    assert stage("06_eval").denoiser_label(pol.cfg) == "unet 16-32 k3 min-snr"
+    assert pol.cfg.loss_weight == "min-snr" and pol.cfg.prediction == "v"
+    assert stage("06_eval").denoiser_label(pol.cfg) == "unet 16-32 k3 v-pred min-snr"
     convs = [m for m in pol.net.modules() if isinstance(m, torch.nn.Conv1d) and m.kernel_size[0] > 1]
     assert pol.cfg.kernel_size == 3 and convs and all(m.kernel_size == (3,) for m in convs)
 
