@@ -4,7 +4,7 @@ Usage: python measurements/policy_recipe/per_step_error.py DEMOS.hdf5 MASK.npz P
 
 On 512 training windows of MASK (fixed draw), for each checkpoint (its EMA weights, as 06 uses them):
   - eps MSE at k in {0, 5, 20, 50, 80, 99}: mean over the chunk of (eps - eps_theta(x_k, k, obs))^2, same eps for every
-    policy. Uniform DDPM loss averages these; the first steps of DDIM read the large-k ones.
+    policy (a v-prediction net's eps_theta is sqrt(1 - ab_k) x_k + sqrt(ab_k) v_theta). Uniform DDPM loss averages these; the first steps of DDIM read the large-k ones.
   - the x0 error a large-k eps error implies, eps MSE / SNR_k: what the first DDIM step's clean-chunk guess is off by.
   - action MSE: 06's sampler (10 DDIM steps) against the demo's next 8 actions, in raw units, per action dimension.
 Prints one block per checkpoint. Reads 05_train_policy.py's own data loading, so the windows are 05's.
@@ -47,13 +47,18 @@ def main(data, mask, policies):
         with torch.no_grad():
             for k in KS:
                 kk = torch.full((len(x0),), k, dtype=torch.long)
-                e = (pol.net(pol.schedule.q_sample(x0, kk, eps), kk, c) - eps).pow(2).mean().item()
+                xk = pol.schedule.q_sample(x0, kk, eps)
+                out = pol.net(xk, kk, c)
+                if getattr(pol.cfg, "prediction", "epsilon") == "v":   # eps_hat = sqrt(1 - ab) x_k + sqrt(ab) v_hat
+                    ab = float(pol.schedule.alpha_bar[k])
+                    out = (1 - ab) ** 0.5 * xk + ab ** 0.5 * out
+                e = (out - eps).pow(2).mean().item()
                 err.append(e)
                 x0err.append(e / float(snr[k]))
             sampled = pol.sample(O, generator=torch.Generator().manual_seed(0))
         act = (sampled[:, :8] - A[:, :8]).pow(2).mean((0, 1)).numpy()
         print(f"{Path(path).name}: config down_dims {pol.cfg.down_dims} kernel {pol.cfg.kernel_size} "
-              f"loss_weight {pol.cfg.loss_weight}")
+              f"loss_weight {pol.cfg.loss_weight} prediction {getattr(pol.cfg, 'prediction', 'epsilon')}")
         print("  eps MSE      " + " ".join(f"{e:.4f}" for e in err))
         print("  x0 MSE implied " + " ".join(f"{e:.3g}" for e in x0err))
         print("  sampled action MSE per dim " + " ".join(f"{e:.4f}" for e in act))

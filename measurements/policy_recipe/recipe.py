@@ -34,6 +34,10 @@ RECIPES = {                      # recipe tag -> (label, 05 flags)
     "b64": ("batch 64, 12000 steps", "--batch-size 64"),
     "mlp512n6800": ("MLP 512 x 3, batch 128, 6800 steps", "--denoiser mlp --width 512 --steps 6800"),
     "u16n11000": ("U-Net 16-32-64, batch 128, 11000 steps", "--down-dims 16 32 64 --steps 11000"),
+    "u3264k3n10600": ("U-Net 32-64, kernel 3, batch 128, 10600 steps", "--down-dims 32 64 --kernel-size 3 --steps 10600"),
+    "b32snr": ("batch 32, min-SNR weighting, 11900 steps", "--batch-size 32 --loss-weight min-snr --steps 11900"),
+    "b32v": ("batch 32, v-prediction, 11900 steps", "--batch-size 32 --prediction v --steps 11900"),
+    "vn2980": ("v-prediction, batch 128, 2980 steps", "--prediction v --steps 2980"),
 }
 
 
