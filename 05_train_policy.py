@@ -5,8 +5,8 @@ Paper: "Problem Formulation" (Eq. 2, subtask-weighted policy learning) and
 
 Eq. (2) replaces the BC negative log-likelihood of each (s, a) pair with a
 loss weighted by beta_ij, the weight of the subtask j of demo i that the pair
-belongs to. Diffusion Policy's training loss (the DDPM epsilon-prediction
-error) stands in for -log pi_theta(a | s). A training sample is
+belongs to. Diffusion Policy's training loss (the DDPM denoising error, here of
+v-prediction; `--prediction epsilon` for DDPM's) stands in for -log pi_theta(a | s). A training sample is
 (o_{t-1}, o_t) -> (a_{t-1}, ..., a_{t+14}); its weight is the beta of the
 subtask its current state s_t lies in, read from the mask's `step_weight`.
 Samples with beta = 0 are never drawn.
@@ -35,11 +35,13 @@ from gib.diffusion import (EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_
 from gib.io import (DRAWER_ACTION_DIM, DRAWER_ENV, LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
                     load_mask, run_cli, save_torch, seed_everything)
 
-# Deviation: the paper trains 200 epochs. 12000 steps of batch 128 (~100 epochs of the default data)
-# is the largest budget of figures/learning_curve.png: the Oracle mask is near its ceiling by 6000
-# steps, but All data still rises at 12000 (0.43 -> 0.76 from 6000), so this is not shown to be a
-# plateau. It was 3000 until the learning curve showed how far from finished that is.
-DEFAULT_STEPS = 12000
+# Deviation: the paper trains 200 epochs with Diffusion Policy's defaults. Here 11900 steps of batch 32
+# (11.0 TFLOP, ~30 epochs of the default data) with v-prediction (gib/diffusion.py): on held-out crowd
+# collection 101 this recipe matches the plateau of the earlier one (batch 128, 12000 steps, epsilon;
+# 44 TFLOP) on All data and on the ground-truth mask (docs/policy_recipe.md). The earlier recipe is
+# `--batch-size 128 --steps 12000 --prediction epsilon`.
+DEFAULT_STEPS = 11900
+DEFAULT_BATCH = 32
 DEFAULTS = PolicyConfig(obs_dim=0)  # the policy's hyperparameters, documented once in gib/diffusion.py
 
 
@@ -50,9 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mask", default="data/mask_gib.npz", help="mask from 04_score.py (its step_weight = beta per step)")
     p.add_argument("--seed", type=int, default=0, help="training seed (init, batches, noise)")
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
-                   help="number of gradient steps (the default is the largest budget of figures/learning_curve.png, "
-                        "where success is still rising: not a plateau budget)")
-    p.add_argument("--batch-size", type=int, default=128)
+                   help="number of gradient steps (the default recipe's, docs/policy_recipe.md; the earlier recipe "
+                        "was 12000 at batch 128)")
+    p.add_argument("--batch-size", type=int, default=DEFAULT_BATCH)
     p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (linear warm-up, then cosine decay to 0)")
     p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps (at most --steps/10)")
     p.add_argument("--denoiser", choices=["mlp", "unet"], default=DEFAULTS.denoiser,
@@ -66,9 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                         f"(Min-SNR-gamma, gamma {DEFAULTS.snr_gamma:g}: min(SNR_k, gamma) / SNR_k; a recipe candidate, "
                         "docs/policy_recipe.md)")
     p.add_argument("--prediction", choices=["epsilon", "v"], default=DEFAULTS.prediction,
-                   help="the denoiser's target: epsilon (the noise, DDPM's and Diffusion Policy's) or v "
-                        "(sqrt(alpha_bar) eps - sqrt(1 - alpha_bar) x0, Salimans & Ho 2022; a recipe candidate, "
-                        "docs/policy_recipe.md)")
+                   help="the denoiser's target: v (sqrt(alpha_bar) eps - sqrt(1 - alpha_bar) x0, Salimans & Ho 2022; "
+                        "docs/policy_recipe.md) or epsilon (the noise, DDPM's and Diffusion Policy's)")
     p.add_argument("--obs-keys", nargs="+", action="extend", default=None, metavar="KEY",
                    help="the low-dim obs keys the policy sees; default: every low-dim key of --data (01's five)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")

@@ -15,10 +15,14 @@ HARM_SEEDS ?= 0 1 2
 METHODS  ?= all oracle oracle_subtask bed deminf lof s2i gib
 # rho: auto is 04's label-free rule (RHO_RULE below says which); an integer fixes it
 RHO      ?= auto
-# STEPS: 05's gradient steps (empty: 05's default, 12000, the largest budget of the learning
-# curve); e.g. make reproduce STEPS=3000 SEEDS=0 for a quick, undertrained look
+# STEPS: 05's gradient steps (empty: 05's default, 11900 at batch 32, docs/policy_recipe.md);
+# e.g. make reproduce STEPS=3000 SEEDS=0 for a quick, undertrained look
 STEPS    ?=
 STEPS_FLAG := $(if $(STEPS),--steps $(STEPS))
+# TRAIN_FLAGS: more 05 flags for every policy of reproduce and the studies, e.g. another recipe
+# (docs/policy_recipe.md). The committed tables made before #37 used the earlier recipe:
+#   make reproduce TRAIN_FLAGS="--batch-size 128 --steps 12000 --prediction epsilon"
+TRAIN_FLAGS ?=
 EPISODES ?= 100
 # make foreign's folder for the robosuite file and its artifacts (git-ignored)
 FOREIGN_OUT ?= data_rs
@@ -113,7 +117,7 @@ $(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data
 define POLICY_RULES
 $(P)runs/policy_$(1)_s$(2).pt: $(P)data/mask_$(1).npz $(P)data/demos.hdf5 $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $(P)data/mask_$(1).npz --seed $(2) \
-	    --threads $(THREADS) $(STEPS_FLAG) --out $$@
+	    --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -140,7 +144,7 @@ $(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES
 endef
 define RHO_RULES
 $(P)runs/policy_gib_rho$(1)_s$(2).pt: $(P)data/mask_gib_rho$(1).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) --out $$@
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(P)results/rho/eval_gib_rho$(1)_s$(2).json: $(P)runs/policy_gib_rho$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -166,7 +170,7 @@ $(P)data/harm/mask_oracle_subtask+$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz
 endef
 define HARM_RULES
 $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt: $(P)data/harm/mask_oracle_subtask+$(1).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) --out $$@
+	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(P)results/harm/eval_oracle_subtask+$(1)_s$(2).json: $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -228,7 +232,7 @@ endef
 # $(1) a composition's folder, $(2) mask, $(3) seed
 define HR_POLICY_RULES
 $(1)/runs/policy_$(2)_s$(3).pt: $(1)/data/mask_$(2).npz $(TRAIN_DEPS)
-	$(PY) 05_train_policy.py --data $(1)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) $(STEPS_FLAG) --out $$@
+	$(PY) 05_train_policy.py --data $(1)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(1)/results/eval_$(2)_s$(3).json: $(1)/runs/policy_$(2)_s$(3).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -264,6 +268,8 @@ LC_BUDGETS   ?= 300 600 1500 3000 6000 12000
 LC := lc
 endif
 LC_DENOISERS ?= unet
+# the committed curves measure the recipe before #37 (batch 128, epsilon), today's plateau in docs/policy_recipe.md
+LC_RECIPE    ?= --batch-size 128 --prediction epsilon
 LC_FIGURE := figures/learning_curve$(if $(filter crowd,$(LC_CONFIG)),_crowd).png
 
 $(LC)/data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
@@ -280,7 +286,7 @@ $(LC)/data/mask_%.npz: $(LC)/data/demos.hdf5 $(LC)/data/bed.npz $(LC)/data/segme
 define LC_RULES
 $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt: $(LC)/data/mask_$(2).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(LC)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) \
-	    --denoiser $(1) --steps $(4) --out $$@
+	    --denoiser $(1) --steps $(4) $(LC_RECIPE) $(TRAIN_FLAGS) --out $$@
 $(LC)/results/eval_$(1)_$(2)_n$(4)_s$(3).json: $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
@@ -304,9 +310,9 @@ foreign: $(VENV)/.installed
 multimodal: $(VENV)/.installed
 	bash measurements/multimodal/run.sh mm
 
-# its policies (24 at 05's default, about 10 h on 2 cores): JOBS lanes, then the table into mm/policies.txt
+# its policies (24 at 05's default, 11 TFLOP and about 19 min each: about 4 h on 2 cores): JOBS lanes, then the table into mm/policies.txt
 multimodal-policies: multimodal
-	for l in $$(seq 0 $$(($(JOBS) - 1))); do JOBS=$(JOBS) bash measurements/multimodal/policies.sh mm $$l & done; wait
+	for l in $$(seq 0 $$(($(JOBS) - 1))); do JOBS=$(JOBS) TRAIN_FLAGS="$(TRAIN_FLAGS)" bash measurements/multimodal/policies.sh mm $$l & done; wait
 	$(PY) measurements/multimodal/policies.py mm > mm/policies.txt && cat mm/policies.txt
 
 figures:

@@ -11,9 +11,10 @@ laptop CPU, but keeps the parts that make it a Diffusion Policy:
     a residual MLP over the flattened chunk (`MLPDenoiser`, `--denoiser mlp`) costs
     a quarter of its CPU time per step but, measured on this task, learns far less
     per step and per CPU-minute (docs/training_budget.md);
-  * DDPM training with K = 100 noising steps and epsilon prediction (every noising step weighted alike,
-    DDPM's "simple" loss; `--loss-weight min-snr` weights step k by min(SNR_k, gamma) / SNR_k instead;
-    `--prediction v` predicts v = sqrt(alpha_bar_k) eps - sqrt(1 - alpha_bar_k) x_0, Salimans & Ho 2022);
+  * DDPM training with K = 100 noising steps and v-prediction: the denoiser predicts
+    v = sqrt(alpha_bar_k) eps - sqrt(1 - alpha_bar_k) x_0 (Salimans & Ho 2022), every noising step
+    weighted alike (`--loss-weight min-snr` weights them by min(SNR_k, gamma) / (SNR_k + 1));
+    `--prediction epsilon` predicts the noise, as DDPM and Diffusion Policy do;
   * an exponential moving average (EMA) of the weights, used for inference;
   * a few-step DDIM sampler (deterministic, eta = 0) for inference;
   * a min/max normaliser to [-1, 1] fitted on the kept training data.
@@ -60,7 +61,9 @@ class PolicyConfig:
     step_emb_dim: int = 64       # sinusoidal embedding of the noising step k
     loss_weight: str = "uniform"  # per noising step: "uniform" (DDPM's simple loss) or "min-snr" (Hang et al. 2023)
     snr_gamma: float = 5.0       # min-snr: the SNR above which a step's weight falls as gamma / SNR
-    prediction: str = "epsilon"  # the denoiser's target: "epsilon" (the noise, DDPM's) or "v" (Salimans & Ho 2022)
+    # Deviation: Diffusion Policy predicts epsilon. v-prediction weighs the noisiest steps, which the sampler reads
+    # first, most; at a quarter of the compute it reached the earlier recipe's plateau (docs/policy_recipe.md).
+    prediction: str = "v"        # the denoiser's target: "v" (Salimans & Ho 2022) or "epsilon" (the noise, DDPM's)
     obs_keys: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -76,6 +79,10 @@ class PolicyConfig:
             d["num_noise_steps"] = d.pop("num_train_steps")
         if "denoiser" not in d:  # checkpoints written before the MLP denoiser: always the U-Net
             d["denoiser"] = "unet"
+        if "prediction" not in d:  # checkpoints written before --prediction: always epsilon
+            d["prediction"] = "epsilon"
+        if "loss_weight" not in d:  # checkpoints written before --loss-weight: always uniform
+            d["loss_weight"] = "uniform"
         return cls(**d)
 
 
@@ -412,7 +419,8 @@ def check_checkpoint(ck, path) -> None:
     c, m = dict(ck["config"]), ck["meta"]
     if "num_train_steps" in c:          # older checkpoints (PolicyConfig.from_dict renames it)
         c["num_noise_steps"] = c.pop("num_train_steps")
-    c = {**{k: v for k, v in asdict(PolicyConfig(obs_dim=0)).items() if k != "obs_dim"}, **c}   # absent: defaults
+    c = {**{k: v for k, v in asdict(PolicyConfig(obs_dim=0)).items() if k != "obs_dim"},   # absent: defaults,
+         "prediction": "epsilon", "loss_weight": "uniform", **c}   # but the objective of checkpoints before those flags
     f = lambda part, key: f"{path}: {part}.{key}"   # noqa: E731
     for key, lo, hi in (("obs_dim", 1, 10**6), ("action_dim", 1, 10**4), ("obs_horizon", 1, 64),
                         ("pred_horizon", 1, 1024), ("num_noise_steps", 1, 10**4), ("num_infer_steps", 1, 10**4),

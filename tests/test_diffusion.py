@@ -172,14 +172,17 @@ def test_checkpoint_round_trip(tmp_path, den):
                                ema.model.sample(o, generator=torch.Generator().manual_seed(0)))
 
 
-def test_min_snr_weights_each_sample_by_its_noising_step():
-    """--loss-weight min-snr: each sample's loss is the uniform loss times min(SNR_k, gamma) / SNR_k, with
-    SNR_k = alpha_bar_k / (1 - alpha_bar_k) from the cosine schedule's closed form (alpha_bar_k = f(k+1) / f(0))."""
+@pytest.mark.parametrize("prediction", ["epsilon", "v"])
+def test_min_snr_weights_each_sample_by_its_noising_step(prediction):
+    """--loss-weight min-snr: each sample's loss is the uniform loss times min(SNR_k, gamma) / SNR_k for epsilon
+    prediction and min(SNR_k, gamma) / (SNR_k + 1) for v, with SNR_k = alpha_bar_k / (1 - alpha_bar_k) from the
+    cosine schedule's closed form (alpha_bar_k = f(k+1) / f(0))."""
     rng = np.random.default_rng(0)
     norms = (Normalizer.fit(rng.normal(size=(20, 3))), Normalizer.fit(rng.normal(size=(20, 7))))
     torch.manual_seed(0)
-    uni = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32)), *norms)
-    msnr = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32), loss_weight="min-snr", snr_gamma=5.0), *norms)
+    uni = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32), prediction=prediction), *norms)
+    msnr = DiffusionPolicy(PolicyConfig(obs_dim=3, down_dims=(16, 32), loss_weight="min-snr", snr_gamma=5.0,
+                                        prediction=prediction), *norms)
     msnr.net.load_state_dict(uni.net.state_dict())
     B = 64
     obs, act = torch.randn(B, 2, 3), torch.randn(B, 16, 7)
@@ -189,9 +192,9 @@ def test_min_snr_weights_each_sample_by_its_noising_step():
     f = lambda u: math.cos((u / 100 + 0.008) / 1.008 * math.pi / 2) ** 2  # noqa: E731
     ab = np.array([f(kk + 1) / f(0) for kk in k])
     snr = ab / (1 - ab)
-    hand = np.minimum(snr, 5.0) / snr
+    hand = np.minimum(snr, 5.0) / (snr if prediction == "epsilon" else snr + 1)
     ok = k < 90                      # the closed form holds where the schedule's b was not clipped at 0.999
-    assert ok.sum() > 40 and (hand[ok] < 1).any() and (hand[ok] == 1).any()   # both regimes are in the batch
+    assert ok.sum() > 40 and (snr[ok] > 5.0).any() and (snr[ok] < 5.0).any()   # both regimes are in the batch
     np.testing.assert_allclose(l_snr.detach().numpy()[ok], (l_uni.detach().numpy() * hand)[ok], rtol=1e-5)
 
 

@@ -484,6 +484,8 @@ def test_a_checkpoint_of_todays_recipe_still_loads_and_evaluates(stage, tmp_path
     src = Path(__file__).parent / "fixtures" / "policy_unet_2026-12-20.pt"
     pol, meta = load_policy(src)
     assert pol.cfg.denoiser == "unet" and pol.cfg.down_dims == (8, 16) and pol.cfg.kernel_size == 5
+    # written before --prediction and --loss-weight existed: it must read as epsilon and uniform, whatever the defaults
+    assert pol.cfg.prediction == "epsilon" and pol.cfg.loss_weight == "uniform"
     assert meta["steps"] == 3 and meta["mask_method"] == "all"
     ev = stage("06_eval")
     out = tmp_path / "eval_all_s0.json"

@@ -3,10 +3,10 @@
 
 Reads  measurements/policy_recipe/eval_<recipe>_<mask>_s<seed>.json   (06's evaluations, 100 paired episodes)
        measurements/policy_recipe/runs.csv                            (per policy: steps, batch, FLOPs, train time)
-       measurements/learning_curve_crowd/eval_unet_<mask>_n<steps>_s<seed>.json   (today's recipe)
+       measurements/learning_curve_crowd/eval_unet_<mask>_n<steps>_s<seed>.json   (the earlier default recipe)
 Writes measurements/policy_recipe/table.md and pareto.png (success against TFLOP per policy).
 
-Today's recipe at its plateau = its 12000- and 24000-step policies (06's rule puts the plateau at 12000 for
+The earlier default recipe at its plateau = its 12000- and 24000-step policies (06's rule puts the plateau at 12000 for
 both masks; 24000 - 12000 is -0.02 / -0.01, docs/learning_curve_crowd.md). A candidate's difference to it
 is paired by episode (the same 100 env seeds and sampler noise for every policy) with the training seeds
 of each side resampled on their own: a 95% bootstrap over (candidate seeds, plateau seeds, episodes).
@@ -26,7 +26,7 @@ from gib.stats import bootstrap_mean  # noqa: E402
 HERE = "measurements/policy_recipe"
 LC = "measurements/learning_curve_crowd"
 MASKS = {"all": "All data", "oracle_subtask": "ground-truth subtask mask"}
-TODAY_FLOPS = 3.69e9            # FLOPs per training step of today's recipe (learning_curve_crowd/flops.py)
+TODAY_FLOPS = 3.69e9            # FLOPs per training step of the earlier default recipe (learning_curve_crowd/flops.py)
 RECIPES = {                      # recipe tag -> (label, 05 flags)
     "b32": ("batch 32, 12000 steps", "--batch-size 32"),
     "b16": ("batch 16, 12000 steps", "--batch-size 16"),
@@ -36,7 +36,7 @@ RECIPES = {                      # recipe tag -> (label, 05 flags)
     "u16n11000": ("U-Net 16-32-64, batch 128, 11000 steps", "--down-dims 16 32 64 --steps 11000"),
     "u3264k3n10600": ("U-Net 32-64, kernel 3, batch 128, 10600 steps", "--down-dims 32 64 --kernel-size 3 --steps 10600"),
     "b32snr": ("batch 32, min-SNR weighting, 11900 steps", "--batch-size 32 --loss-weight min-snr --steps 11900"),
-    "b32v": ("batch 32, v-prediction, 11900 steps", "--batch-size 32 --prediction v --steps 11900"),
+    "b32v": ("**05's default since #37**: batch 32, v-prediction, 11900 steps", "--batch-size 32 --prediction v --steps 11900"),
     "vn2980": ("v-prediction, batch 128, 2980 steps", "--prediction v --steps 2980"),
 }
 
@@ -70,12 +70,12 @@ def main():
         lc.setdefault((mask, int(n)), {})[int(s)] = episodes(f)
     plateau = {m: np.array([v for n in (12000, 24000) for _, v in sorted(lc[(m, n)].items())]) for m in MASKS}
     lines = ["| recipe (05 flags) | TFLOP per policy | train time beside another (min) | mask | success per seed "
-             "| mean [95%] | minus today's plateau [95%] |", "|---|---|---|---|---|---|---|"]
+             "| mean [95%] | minus the earlier recipe's plateau [95%] |", "|---|---|---|---|---|---|---|"]
     for m, label in MASKS.items():
         p = plateau[m]
         mean, lo, hi = bootstrap_mean(p)
         per = " / ".join(f"{x.mean():.2f}" for x in p)
-        lines.append(f"| today: U-Net 32-64-128, batch 128, 12000 and 24000 steps | 44.3 / 88.6 | 37-93 | {label} "
+        lines.append(f"| earlier default: U-Net 32-64-128, epsilon, batch 128, 12000 and 24000 steps | 44.3 / 88.6 | 37-93 | {label} "
                      f"| {per} | {mean:.2f} [{lo:.2f}, {hi:.2f}] | – |")
     points = []
     for (tag, m), by_seed in sorted(cand.items(), key=lambda kv: (list(RECIPES).index(kv[0][0]), kv[0][1])):
@@ -109,7 +109,7 @@ def plot(points, lc):
         xs = [TODAY_FLOPS * n / 1e12 for n in ns]
         st = [bootstrap_mean(np.array(list(lc[(m, n)].values()))) for n in ns]
         ax.errorbar(xs, [s[0] for s in st], yerr=[[s[0] - s[1] for s in st], [s[2] - s[0] for s in st]],
-                    fmt="o-", color="k", capsize=3, label="today's recipe (batch 128), 3000-24000 steps")
+                    fmt="o-", color="k", capsize=3, label="earlier default (epsilon, batch 128), 3000-24000 steps")
         for tag, mm, tf, mean, lo, hi in points:
             if mm == m:
                 ax.errorbar([tf], [mean], yerr=[[mean - lo], [hi - mean]], fmt="s", capsize=3,
@@ -121,7 +121,7 @@ def plot(points, lc):
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("full-task success (100 episodes)")
     axes[1].legend(fontsize=7, loc="lower right")
-    fig.suptitle("Recipes per unit of compute, held-out crowd collection 101 (dotted: a quarter of today's)")
+    fig.suptitle("Recipes per unit of compute, held-out crowd collection 101 (dotted: a quarter of the earlier default's)")
     fig.tight_layout()
     fig.savefig(f"{HERE}/pareto.png", dpi=120)
     print(f"wrote {HERE}/pareto.png")
