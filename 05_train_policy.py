@@ -36,7 +36,7 @@ from gib.io import (DRAWER_ACTION_DIM, DRAWER_ENV, LOWDIM_KEYS, UserError, check
                     load_mask, run_cli, save_torch, seed_everything)
 
 # Deviation: the paper trains 200 epochs with Diffusion Policy's defaults. Here 11900 steps of batch 32
-# (11.0 TFLOP, ~30 epochs of the default data) with v-prediction (gib/diffusion.py): on held-out crowd
+# (11.0 TFLOP, ~26 epochs of the default data) with v-prediction (gib/diffusion.py): on held-out crowd
 # collection 101 this recipe matches the plateau of the earlier one (batch 128, 12000 steps, epsilon;
 # 44 TFLOP) on All data and on the ground-truth mask (docs/policy_recipe.md). The earlier recipe is
 # `--batch-size 128 --steps 12000 --prediction epsilon`.
