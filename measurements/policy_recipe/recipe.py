@@ -103,7 +103,7 @@ def plot(points, lc):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.5), sharey=True)
     for ax, (m, label) in zip(axes, MASKS.items()):
         ns = sorted(n for mm, n in lc if mm == m)
         xs = [TODAY_FLOPS * n / 1e12 for n in ns]
@@ -112,17 +112,25 @@ def plot(points, lc):
                     fmt="o-", color="k", capsize=3, label="earlier default (epsilon, batch 128), 3000-24000 steps")
         for tag, mm, tf, mean, lo, hi in points:
             if mm == m:
-                ax.errorbar([tf], [mean], yerr=[[mean - lo], [hi - mean]], fmt="s", capsize=3,
-                            color=f"C{list(RECIPES).index(tag)}", label=RECIPES[tag][0])
+                i = list(RECIPES).index(tag)
+                # the 11 TFLOP candidates would sit on one vertical line: recipe i is drawn at 1.03^(i - n/2) x its TFLOP
+                ax.errorbar([tf * 1.03 ** (i - len(RECIPES) / 2)], [mean], yerr=[[mean - lo], [hi - mean]], ls="none",
+                            capsize=3, color=f"C{i % 10}", marker="sDo^v"[i // 10], label=RECIPES[tag][0].replace("**", ""))
         ax.axvline(11.1, color="grey", ls=":", lw=1)
         ax.set_xscale("log")
         ax.set_xlabel("training compute per policy (TFLOP, log)")
         ax.set_title(label)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("full-task success (100 episodes)")
-    axes[1].legend(fontsize=7, loc="lower right")
-    fig.suptitle("Recipes per unit of compute, held-out crowd collection 101 (dotted: a quarter of the earlier default's)")
-    fig.tight_layout()
+    handles, labels = axes[1].get_legend_handles_labels()
+    for h, l in zip(*axes[0].get_legend_handles_labels()):
+        if l not in labels:
+            handles.append(h)
+            labels.append(l)
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=3)
+    fig.suptitle("Recipes per unit of compute, held-out crowd collection 101\n(dotted: a quarter of the earlier "
+                 "default's TFLOP; each candidate drawn a few % apart in x, so that they do not overlap)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.2, 1, 1))
     fig.savefig(f"{HERE}/pareto.png", dpi=120)
     print(f"wrote {HERE}/pareto.png")
 
