@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kernel-size", type=int, default=DEFAULTS.kernel_size, help="unet: the 1-D convolutions' kernel (odd)")
     p.add_argument("--loss-weight", choices=["uniform", "min-snr"], default=DEFAULTS.loss_weight,
                    help="the noising steps' weights in the denoising loss: uniform (DDPM's simple loss) or min-snr "
-                        f"(Min-SNR-gamma, gamma {DEFAULTS.snr_gamma:g}: min(SNR_k, gamma) / SNR_k; a recipe candidate, "
+                        f"(Min-SNR-gamma, gamma {DEFAULTS.snr_gamma:g}: min(SNR_k, gamma) / SNR_k on the epsilon error; a recipe candidate, "
                         "docs/policy_recipe.md)")
     p.add_argument("--prediction", choices=["epsilon", "v"], default=DEFAULTS.prediction,
                    help="the denoiser's target: v (sqrt(alpha_bar) eps - sqrt(1 - alpha_bar) x0, Salimans & Ho 2022; "

@@ -545,9 +545,12 @@ def learning_curve(args):
         curves[key] = pts
     from gib.diffusion import PolicyConfig
 
-    default = denoiser_label(PolicyConfig(obs_dim=0))
-    if not any(k[0] == default for k in curves):
-        default = sorted(curves)[0][0]
+    # the line of 05's default recipe; else the same denoiser at Diffusion Policy's epsilon objective (the
+    # committed curves, made before v-prediction became the default); else the first
+    labels = {k[0] for k in curves}
+    default = next((lab for lab in (denoiser_label(PolicyConfig(obs_dim=0)),
+                                    denoiser_label(PolicyConfig(obs_dim=0, prediction="epsilon", loss_weight="uniform")))
+                    if lab in labels), sorted(labels)[0])
     # A budget is on the plateau when its interval holds the best point's mean. When only the largest
     # budget measured qualifies, the curve is still rising there: the plateau was not reached.
     plateau, reached = {}, {}

@@ -268,7 +268,7 @@ LC_BUDGETS   ?= 300 600 1500 3000 6000 12000
 LC := lc
 endif
 LC_DENOISERS ?= unet
-# the committed curves measure the recipe before #37 (batch 128, epsilon), today's plateau in docs/policy_recipe.md
+# the committed curves measure the recipe before #37 (batch 128, epsilon): the plateau docs/policy_recipe.md compares with
 LC_RECIPE    ?= --batch-size 128 --prediction epsilon
 LC_FIGURE := figures/learning_curve$(if $(filter crowd,$(LC_CONFIG)),_crowd).png
 

@@ -49,7 +49,7 @@ def main(data, mask, policies):
                 kk = torch.full((len(x0),), k, dtype=torch.long)
                 xk = pol.schedule.q_sample(x0, kk, eps)
                 out = pol.net(xk, kk, c)
-                if getattr(pol.cfg, "prediction", "epsilon") == "v":   # eps_hat = sqrt(1 - ab) x_k + sqrt(ab) v_hat
+                if pol.cfg.prediction == "v":   # eps_hat = sqrt(1 - ab) x_k + sqrt(ab) v_hat
                     ab = float(pol.schedule.alpha_bar[k])
                     out = (1 - ab) ** 0.5 * xk + ab ** 0.5 * out
                 e = (out - eps).pow(2).mean().item()
@@ -58,7 +58,7 @@ def main(data, mask, policies):
             sampled = pol.sample(O, generator=torch.Generator().manual_seed(0))
         act = (sampled[:, :8] - A[:, :8]).pow(2).mean((0, 1)).numpy()
         print(f"{Path(path).name}: config down_dims {pol.cfg.down_dims} kernel {pol.cfg.kernel_size} "
-              f"loss_weight {pol.cfg.loss_weight} prediction {getattr(pol.cfg, 'prediction', 'epsilon')}")
+              f"loss_weight {pol.cfg.loss_weight} prediction {pol.cfg.prediction}")
         print("  eps MSE      " + " ".join(f"{e:.4f}" for e in err))
         print("  x0 MSE implied " + " ".join(f"{e:.3g}" for e in x0err))
         print("  sampled action MSE per dim " + " ".join(f"{e:.4f}" for e in act))

@@ -26,7 +26,7 @@ from gib.stats import bootstrap_mean  # noqa: E402
 HERE = "measurements/policy_recipe"
 LC = "measurements/learning_curve_crowd"
 MASKS = {"all": "All data", "oracle_subtask": "ground-truth subtask mask"}
-TODAY_FLOPS = 3.69e9            # FLOPs per training step of the earlier default recipe (learning_curve_crowd/flops.py)
+EARLIER_FLOPS = 3.69e9            # FLOPs per training step of the earlier default recipe (learning_curve_crowd/flops.py)
 RECIPES = {                      # recipe tag -> (label, 05 flags)
     "b32": ("batch 32, 12000 steps", "--batch-size 32"),
     "b16": ("batch 16, 12000 steps", "--batch-size 16"),
@@ -106,7 +106,7 @@ def plot(points, lc):
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.5), sharey=True)
     for ax, (m, label) in zip(axes, MASKS.items()):
         ns = sorted(n for mm, n in lc if mm == m)
-        xs = [TODAY_FLOPS * n / 1e12 for n in ns]
+        xs = [EARLIER_FLOPS * n / 1e12 for n in ns]
         st = [bootstrap_mean(np.array(list(lc[(m, n)].values()))) for n in ns]
         ax.errorbar(xs, [s[0] for s in st], yerr=[[s[0] - s[1] for s in st], [s[2] - s[0] for s in st]],
                     fmt="o-", color="k", capsize=3, label="earlier default (epsilon, batch 128), 3000-24000 steps")
