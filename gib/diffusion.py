@@ -390,8 +390,9 @@ class EMA:
     def update(self, model: nn.Module):
         self.n += 1
         d = self.decay()
-        for pe, p in zip(self.model.parameters(), model.parameters()):
-            pe.mul_(d).add_(p.detach(), alpha=1 - d)
+        # theta_ema <- theta_ema + (1 - d) (theta - theta_ema): the same update, one call over every tensor
+        # (a Python loop of mul_/add_ cost 2.7 ms of a 71 ms step, this 0.4: measurements/policy_recipe/step_overhead.txt)
+        torch._foreach_lerp_(list(self.model.parameters()), [p.detach() for p in model.parameters()], 1.0 - d)
         for be, b in zip(self.model.buffers(), model.buffers()):
             be.copy_(b)
 

@@ -141,9 +141,21 @@ def test_ema_warmup_and_tracking():
     assert e.decay() == 0.0
     with torch.no_grad():
         m.weight.fill_(1.0)
+    old_w = e.model.weight.clone()
     e.update(m)  # n = 1: decay = 1 - 2^-0.75
     d1 = 1 - 2 ** -0.75
     assert e.decay() == pytest.approx(d1)
+    torch.testing.assert_close(e.model.weight, d1 * old_w + (1 - d1) * torch.ones(1, 2))
+    # one more update by hand: theta_ema <- d theta_ema + (1 - d) theta, on every tensor (weight and bias)
+    d2 = 1 - 3 ** -0.75
+    old_w, old_b = e.model.weight.clone(), e.model.bias.clone()
+    with torch.no_grad():
+        m.weight.copy_(torch.tensor([[3.0, -5.0]]))
+        m.bias.fill_(2.0)
+    e.update(m)
+    torch.testing.assert_close(e.model.weight, d2 * old_w + (1 - d2) * torch.tensor([[3.0, -5.0]]))
+    torch.testing.assert_close(e.model.bias, d2 * old_b + (1 - d2) * 2.0)
+    assert e.decay() == pytest.approx(d2)
     for _ in range(100_000 // 1000):
         e.n += 1000
     assert e.decay() == pytest.approx(0.999)
