@@ -30,8 +30,8 @@ FOREIGN_OUT ?= data_rs
 # have an error, reaches further: 120 of the 158 subtasks present in collection 0
 RHOS     ?= $(if $(filter crowd,$(CONFIG)),0 30 60 90 120,0 10 20 30 40 50 60)
 # JOBS policies train at once (default: one per core) with one torch thread each: on 2 cores two at
-# once is faster than one at a time with two threads (measured 130 ms/step each, against 240 when
-# oversubscribed). JOBS=1 gives the one training every core.
+# once is faster than one at a time with two threads (measured at batch 128: 130 ms/step each, against
+# 240 when oversubscribed). JOBS=1 gives the one training every core.
 NPROC    := $(shell nproc 2>/dev/null || echo 2)
 JOBS     ?= $(NPROC)
 THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
@@ -299,9 +299,6 @@ learning-curve: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(LC_EVALS)
 	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out $(LC_FIGURE) | tee $(LC)/learning_curve.txt
 
-# ---- the committed figures ----------------------------------------------------------------------
-# The README's figures live in docs/figures/ and change only here: after make reproduce (and any study
-# target), copy the run's figures over them. No other target writes a committed file.
 # GiB on a robosuite-made data set (docs/own_data.md): its own venv (robosuite needs mujoco 3.x), not in CI
 foreign: $(VENV)/.installed
 	bash measurements/foreign/run.sh $(FOREIGN_OUT)
@@ -315,6 +312,9 @@ multimodal-policies: multimodal
 	for l in $$(seq 0 $$(($(JOBS) - 1))); do JOBS=$(JOBS) TRAIN_FLAGS="$(TRAIN_FLAGS)" bash measurements/multimodal/policies.sh mm $$l & done; wait
 	$(PY) measurements/multimodal/policies.py mm > mm/policies.txt && cat mm/policies.txt
 
+# ---- the committed figures ----------------------------------------------------------------------
+# The README's figures live in docs/figures/ and change only here: after make reproduce (and any study
+# target), copy the run's figures over them. No other target writes a committed file.
 figures:
 	test -d $(FIG) || { echo "no $(FIG)/: run make reproduce$(if $(P), CONFIG=$(CONFIG)) first"; exit 2; }
 	mkdir -p docs/$(FIG) && cp $(FIG)/*.png docs/$(FIG)/
