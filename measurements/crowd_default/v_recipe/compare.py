@@ -4,6 +4,7 @@ measurements/crowd_default/ (evals_s<seed>/ and otsu/evals_s<seed>/, the earlier
 Usage (repository root): .venv/bin/python measurements/crowd_default/v_recipe/compare.py > measurements/crowd_default/v_recipe/recipes.md
 """
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -25,7 +26,8 @@ def load(path):
 
 
 def new_runs(m):
-    return dict((s, e) for s, e, _ in (load(f) for f in sorted((M / "v_recipe/evals").glob(f"eval_{m}_s*.json"))))
+    files = [f for f in sorted((M / "v_recipe/evals").glob(f"eval_{m}_s*.json")) if re.fullmatch(rf"eval_{m}_s\d+\.json", f.name)]
+    return dict((s, e) for s, e, _ in (load(f) for f in files))
 
 
 def earlier_runs(m):
@@ -75,7 +77,9 @@ print("\n#37's checks on the new table (GiB minus each, paired over the seeds bo
 g = new["gib"]
 checks = [("GiB − BED > 0 (interval above 0)", "bed", lambda d: d[1] > 0),
           ("GiB − Oracle > 0 (interval above 0)", "oracle", lambda d: d[1] > 0),
-          ("GiB − ground-truth mask ≥ −0.05 (interval's low end)", "oracle_subtask", lambda d: d[1] >= -0.05)]
+          ("GiB − ground-truth mask ≥ −0.05, by its mean", "oracle_subtask", lambda d: d[0] >= -0.05),
+          ("GiB − ground-truth mask ≥ −0.05, by its interval's low end (the stricter reading)", "oracle_subtask",
+           lambda d: d[1] >= -0.05)]
 for text, m, ok in checks:
     d = diff(g, new[m])
     n = len(set(g) & set(new[m]))
