@@ -188,8 +188,8 @@ def main(args):
     elem_w_t = torch.from_numpy(elem_w.astype(np.float32)).to(device)
     M = len(obs_rows)
     gen = torch.Generator(device=device).manual_seed(args.seed)
-    # fused: one kernel over every tensor, the same update (10.0 -> 1.7 ms of a 71 ms step on one CPU thread,
-    # measurements/policy_recipe/step_overhead.txt)
+    # fused: one kernel over every tensor, the same update (9-16 ms -> 2-3 ms of a 71-93 ms step on one CPU
+    # thread, measurements/policy_recipe/step_overhead.txt)
     opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6, fused=True)
     # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 at the last step. (A
     # constant rate was tried, so that one long run would give the whole learning curve; in one such

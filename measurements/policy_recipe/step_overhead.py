@@ -25,12 +25,14 @@ def build(fast):
     pe, pp = list(ema.model.parameters()), list(pol.parameters())
 
     def ema_update():
-        if fast:   # theta_ema <- theta_ema + (1 - d) (theta - theta_ema), one call over every tensor
-            ema.n += 1
-            with torch.no_grad():
-                torch._foreach_lerp_(pe, [p.detach() for p in pp], 1 - ema.decay())
-        else:      # the loop 05 used before: one mul_ and one add_ per tensor
+        if fast:   # gib.diffusion.EMA.update since 9710b71: one torch._foreach_lerp_ over every tensor
             ema.update(pol)
+        else:      # the loop EMA.update was before: one mul_ and one add_ per tensor
+            ema.n += 1
+            d = ema.decay()
+            with torch.no_grad():
+                for q, p in zip(pe, pp):
+                    q.mul_(d).add_(p.detach(), alpha=1 - d)
 
     def fwd_bwd():
         loss = pol.per_sample_loss(O, A, w).mean()

@@ -3,6 +3,7 @@ and #37's four checks on the new table. Reads the evaluations committed here (ev
 measurements/crowd_default/ (evals_s<seed>/ and otsu/evals_s<seed>/, the earlier recipe); prints markdown.
 Usage (repository root): .venv/bin/python measurements/crowd_default/v_recipe/compare.py > measurements/crowd_default/v_recipe/recipes.md
 """
+import csv
 import json
 import re
 import sys
@@ -92,7 +93,6 @@ if len(gt) > 1:
           f"**{'holds' if v.std(ddof=1) <= 0.06 else 'does not hold'}**")
 runs = M / "v_recipe/runs.csv"
 if runs.exists():
-    import csv
     rows = list(csv.DictReader(runs.open()))
     t = np.array([float(r["train_time_s"]) for r in rows])
     fl = np.array([float(r["train_flops"]) for r in rows])
