@@ -91,6 +91,13 @@ if len(gt) > 1:
     v = stat(gt)[0]
     print(f"- ground-truth mask's seed std ≤ 0.06: {v.std(ddof=1):.3f} over {len(v)} seeds: "
           f"**{'holds' if v.std(ddof=1) <= 0.06 else 'does not hold'}**")
+best = max(("oracle", "bed"), key=lambda m: np.mean([r.mean() for r in new[m].values()]) if new[m] else -1)
+if gt and new[best]:
+    dn, do = diff(gt, new[best]), diff(old["oracle_subtask"], old[best])
+    print(f"\nHeadroom (issue #10's criterion for this collection, not one of #37's checks: the ground-truth mask minus "
+          f"the better of the Oracle and BED, here {LABEL[best]}, at least 0.15 with its interval above 0): "
+          f"{fd(dn)} over {len(set(gt) & set(new[best]))} seeds with the new recipe: "
+          f"**{'holds' if dn[0] >= 0.15 and dn[1] > 0 else 'does not hold'}** (earlier recipe: {fd(do)}).")
 runs = M / "v_recipe/runs.csv"
 if runs.exists():
     rows = list(csv.DictReader(runs.open()))
