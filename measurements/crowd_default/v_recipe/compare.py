@@ -1,5 +1,5 @@
 """The default table with 05's v-prediction recipe (issue #37) against the earlier recipe's, mask by mask,
-and #37's four checks on the new table. Reads the evaluations committed here (evals/, the new recipe) and in
+#37's four checks on the new table, and issue #10's headroom criterion for the collection. Reads the evaluations committed here (evals/, the new recipe) and in
 measurements/crowd_default/ (evals_s<seed>/ and otsu/evals_s<seed>/, the earlier recipe); prints markdown.
 Usage (repository root): .venv/bin/python measurements/crowd_default/v_recipe/compare.py > measurements/crowd_default/v_recipe/recipes.md
 """
@@ -94,10 +94,15 @@ if len(gt) > 1:
 best = max(("oracle", "bed"), key=lambda m: np.mean([r.mean() for r in new[m].values()]) if new[m] else -1)
 if gt and new[best]:
     dn, do = diff(gt, new[best]), diff(old["oracle_subtask"], old[best])
-    print(f"\nHeadroom (issue #10's criterion for this collection, not one of #37's checks: the ground-truth mask minus "
-          f"the better of the Oracle and BED, here {LABEL[best]}, at least 0.15 with its interval above 0): "
-          f"{fd(dn)} over {len(set(gt) & set(new[best]))} seeds with the new recipe: "
-          f"**{'holds' if dn[0] >= 0.15 and dn[1] > 0 else 'does not hold'}** (earlier recipe: {fd(do)}).")
+    print(f"\nIssue #10's headroom criterion for this collection (not one of #37's checks), with the new recipe:\n")
+    print(f"- ground-truth mask minus the better of the Oracle and BED (here {LABEL[best]}) at least 0.15, its interval "
+          f"above 0: {fd(dn)} over {len(set(gt) & set(new[best]))} seeds: "
+          f"**{'holds' if dn[0] >= 0.15 and dn[1] > 0 else 'does not hold'}** (earlier recipe: {fd(do)})")
+    if new["oracle"] and new["all"]:
+        da, dao = diff(new["oracle"], new["all"]), diff(old["oracle"], old["all"])
+        print(f"- All data below the Oracle (Oracle − All data, interval above 0): {fd(da)} over "
+              f"{len(set(new['oracle']) & set(new['all']))} seeds: **{'holds' if da[1] > 0 else 'does not hold'}** "
+              f"(earlier recipe: {fd(dao)})")
 runs = M / "v_recipe/runs.csv"
 if runs.exists():
     rows = list(csv.DictReader(runs.open()))
