@@ -391,7 +391,7 @@ class EMA:
         self.n += 1
         d = self.decay()
         # theta_ema <- theta_ema + (1 - d) (theta - theta_ema): the same update, one call over every tensor
-        # (as fast as the loop of mul_/add_ it replaced, 1.6-2.8 ms of a 63-71 ms step: measurements/policy_recipe/step_overhead.txt)
+        # (no faster than the loop of mul_/add_ it replaced, 1.7-2.8 ms of a 71-93 ms step: measurements/policy_recipe/step_overhead.txt)
         torch._foreach_lerp_(list(self.model.parameters()), [p.detach() for p in model.parameters()], 1.0 - d)
         for be, b in zip(self.model.buffers(), model.buffers()):
             be.copy_(b)

@@ -1,6 +1,6 @@
 """The default table with 05's v-prediction recipe (issue #37) against the earlier recipe's, mask by mask,
-#37's four checks on the new table, and issue #10's headroom criterion for the collection. Reads the evaluations committed here (evals/, the new recipe) and in
-measurements/crowd_default/ (evals_s<seed>/ and otsu/evals_s<seed>/, the earlier recipe); prints markdown.
+#37's four checks on the new table, and issue #10's headroom criterion for the collection. Reads the evaluations
+committed here (evals/, the new recipe) and in measurements/crowd_default/ (evals_s<seed>/ and otsu/evals_s<seed>/, the earlier recipe); prints markdown.
 Usage (repository root): .venv/bin/python measurements/crowd_default/v_recipe/compare.py > measurements/crowd_default/v_recipe/recipes.md
 """
 import csv
