@@ -4,16 +4,22 @@ Usage (repository root): .venv/bin/python measurements/multimodal/policies.py [R
 Reads ROOT/<config>_s0/results/eval_<mask>_s<seed>.json (policies.sh; 06 labels each rollout's grasp mode from its
 end-effector path, gib.demonstrators.grasp_mode_of). Per composition and mask: full-task success (mean ± std over
 seeds, per seed), the share of successful rollouts picked in mode b (pooled over seeds, 95% bootstrap resampling seeds
-and then episodes), and each mask minus the ground-truth mask in success (paired bootstrap, gib.stats).
+and then episodes), and each mask minus the ground-truth mask in success (paired bootstrap, gib.stats), and, where ROOT holds the
+collection's demos.hdf5 and masks, the share of mode b among the picks each mask trains on (the reference for
+the rollouts' share: a policy that keeps both modes picks in b about as often as its data does).
 """
 import glob
 import json
 import re
 import sys
 
+from pathlib import Path
+
+import h5py
 import numpy as np
 
 sys.path.insert(0, ".")
+from gib.io import load_demos  # noqa: E402
 from gib.stats import paired_bootstrap_diff  # noqa: E402
 
 ROOT = sys.argv[1] if len(sys.argv) > 1 else "mm"
@@ -34,6 +40,21 @@ def share_b(runs, n_boot=2000):
         boot.append(share(rs))
     lo, hi = np.nanpercentile(boot, [2.5, 97.5])
     return point, lo, hi
+
+
+def kept_picks(folder, mask):
+    """The picks a mask trains on, by mode (the demos' grasp_mode attribute): (mode b among them, all of them,
+    mode b among the kept good ones, the kept good ones), or None where ROOT lacks the collection's files."""
+    f = Path(folder)
+    if not (f / "demos.hdf5").exists() or not (f / f"mask_{mask}.npz").exists():
+        return None
+    D = load_demos(f / "demos.hdf5", obs_keys=[])
+    good = np.array([np.asarray(d["gt_subtask_good"])[0] for d in D["demos"]])      # pick: 1 good, 0 bad, -1 absent
+    with h5py.File(f / "demos.hdf5", "r") as h:
+        mode = np.array([h["data"][n].attrs["grasp_mode"] for n in D["demo_names"]]).astype(str)
+    kept = (np.asarray(np.load(f / f"mask_{mask}.npz")["beta"])[:, 0] == 1) & (good >= 0)
+    return (int((kept & (mode == "b")).sum()), int(kept.sum()),
+            int((kept & (good == 1) & (mode == "b")).sum()), int((kept & (good == 1)).sum()))
 
 
 for cfg in ("multimodal", "multimodal-unbalanced"):
@@ -59,4 +80,7 @@ for cfg in ("multimodal", "multimodal-unbalanced"):
             d, dlo, dhi = paired_bootstrap_diff(np.array([by[s][0] for s in shared]),
                                                 np.array([runs["oracle_subtask"][s][0] for s in shared]))
             line += f"   minus ground truth {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
+        k = kept_picks(f"{ROOT}/{cfg}_s0", m)
+        if k:
+            line += f"   trained on picks in mode b: {k[0]}/{k[1]} = {k[0] / k[1]:.2f} (good ones {k[2]}/{k[3]})"
         print(line)

@@ -11,7 +11,6 @@ set -euo pipefail
 ROOT=${1:-mm}; LANE=${2:-0}; JOBS=${JOBS:-2}
 P=.venv/bin/python
 export MUJOCO_GL=${MUJOCO_GL:-egl} MPLBACKEND=Agg
-i=0
 for cfg in multimodal multimodal-unbalanced; do
   d=$ROOT/${cfg}_s0
   for m in all oracle_subtask; do   # the floor and the ceiling: lane 0 makes them, the other lanes wait for them
@@ -23,12 +22,15 @@ for cfg in multimodal multimodal-unbalanced; do
     fi
   done
   mkdir -p "$d/runs" "$d/results"
-  for s in 0 1 2; do for m in all bed gib oracle_subtask; do
-    i=$((i + 1)); [ $(( (i - 1) % JOBS )) -eq "$LANE" ] || continue
-    out=$d/results/eval_${m}_s$s.json; [ -f "$out" ] && continue
-    $P 05_train_policy.py --data "$d/demos.hdf5" --mask "$d/mask_$m.npz" --seed $s --threads 1 ${TRAIN_FLAGS:-} \
-        --out "$d/runs/policy_${m}_s$s.pt" > "$d/runs/train_${m}_s$s.log" 2>&1
-    $P 06_eval.py --policy "$d/runs/policy_${m}_s$s.pt" --episodes 100 --threads 1 --out "$out" > "$d/results/eval_${m}_s$s.log" 2>&1
-  done; done
 done
+# seeds outermost, so that a run stopped part-way has whole seeds of both compositions
+i=0
+for s in 0 1 2; do for cfg in multimodal multimodal-unbalanced; do for m in all bed gib oracle_subtask; do
+  d=$ROOT/${cfg}_s0
+  i=$((i + 1)); [ $(( (i - 1) % JOBS )) -eq "$LANE" ] || continue
+  out=$d/results/eval_${m}_s$s.json; [ -f "$out" ] && continue
+  $P 05_train_policy.py --data "$d/demos.hdf5" --mask "$d/mask_$m.npz" --seed $s --threads 1 ${TRAIN_FLAGS:-} \
+      --out "$d/runs/policy_${m}_s$s.pt" > "$d/runs/train_${m}_s$s.log" 2>&1
+  $P 06_eval.py --policy "$d/runs/policy_${m}_s$s.pt" --episodes 100 --threads 1 --out "$out" > "$d/results/eval_${m}_s$s.log" 2>&1
+done; done; done
 echo "lane $LANE done; when both are: $P measurements/multimodal/policies.py $ROOT > measurements/multimodal/policies.txt"

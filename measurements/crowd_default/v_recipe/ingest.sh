@@ -4,6 +4,7 @@
 # table.md (every mask against GiB), table_vs_gt.md (against the ground-truth mask), success.png and recipes.md.
 # The run: a clone at 9710b71 or later, `make -j2` (two one-thread trainings at once on the 2-core machine) of
 # results/eval_<mask>_s<seed>.json, seed-major (every mask of seed 0 first).
+# A policy whose checkpoint RUN lacks keeps its row of the committed runs.csv (a run spread over sessions).
 # Usage (repository root): bash measurements/crowd_default/v_recipe/ingest.sh /work/table_v
 set -euo pipefail
 RUN=${1:-/work/table_v}
@@ -16,10 +17,19 @@ $PY 04_score.py --summarize "$HERE/detect/" > /dev/null
 $PY - "$RUN" "$HERE" <<'PY'
 import csv, glob, re, sys, torch
 run, here = sys.argv[1], sys.argv[2]
+import os
+try:  # a policy whose checkpoint is not in RUN (trained in an earlier session's folder) keeps its committed row
+    kept = {(r["mask"], r["seed"]): r for r in csv.DictReader(open(f"{here}/runs.csv"))}
+except FileNotFoundError:
+    kept = {}
 rows = []
 for f in sorted(glob.glob(f"{here}/evals/eval_*_s*.json")):
     mask, s = re.match(r".*/eval_(.+)_s(\d+)\.json$", f).groups()
-    m = torch.load(f"{run}/runs/policy_{mask}_s{s}.pt", weights_only=True)["meta"]
+    ckpt = f"{run}/runs/policy_{mask}_s{s}.pt"
+    if not os.path.exists(ckpt):
+        rows.append(kept[(mask, s)])
+        continue
+    m = torch.load(ckpt, weights_only=True)["meta"]
     rows.append(dict(mask=mask, seed=s, steps=m["steps"], batch_size=m["batch_size"], flops_per_step=m["flops_per_step"],
                      train_flops=m["train_flops"], train_time_s=round(m["train_time_s"])))
 with open(f"{here}/runs.csv", "w", newline="") as fh:
