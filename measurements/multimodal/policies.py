@@ -2,11 +2,13 @@
 
 Usage (repository root): .venv/bin/python measurements/multimodal/policies.py [ROOT] > measurements/multimodal/policies.txt
 Reads ROOT/<config>_s0/results/eval_<mask>_s<seed>.json (policies.sh; 06 labels each rollout's grasp mode from its
-end-effector path, gib.demonstrators.grasp_mode_of). Per composition and mask: full-task success (mean ± std over
-seeds, per seed), the share of successful rollouts picked in mode b (pooled over seeds, 95% bootstrap resampling seeds
-and then episodes), and each mask minus the ground-truth mask in success (paired bootstrap, gib.stats), and, where ROOT holds the
-collection's demos.hdf5 and masks, the share of mode b among the picks each mask trains on (the reference for
-the rollouts' share: a policy that keeps both modes picks in b about as often as its data does).
+end-effector path, gib.demonstrators.grasp_mode_of). Per composition and mask:
+  - full-task success (mean ± std over seeds, per seed);
+  - the successful rollouts' grasp modes, pooled over seeds: the share in mode b of those picked in a mode, and the
+    share picked in neither (a direct approach); 95% bootstrap resampling seeds and then episodes;
+  - each mask minus the ground-truth mask in success (paired bootstrap, gib.stats);
+  - where ROOT holds the collection's demos.hdf5 and masks, the share of mode b among the picks each mask trains on:
+    the reference for the rollouts' share (a policy that keeps both modes picks in b about as often as its data).
 """
 import glob
 import json
@@ -27,19 +29,22 @@ MASKS = ("all", "bed", "gib", "oracle_subtask")
 rng = np.random.default_rng(0)
 
 
-def share_b(runs, n_boot=2000):
-    """Share of the successful episodes (over all seeds) whose pick was mode b; 95% bootstrap over seeds, then episodes."""
-    def share(rs):
+def mode_shares(runs, n_boot=2000):
+    """Of the successful episodes (over all seeds): the share picked in mode b among those picked in a mode (b / (a + b),
+    the number to hold against the training picks' share), and the share picked in neither (a direct approach, which
+    no multimodal demo makes; 06 writes ""). Each with a 95% bootstrap over seeds, then episodes."""
+    def shares(rs):
         ok = np.concatenate([m[f == 1] for f, m in rs])
-        return np.mean(ok == "b") if len(ok) else np.nan
-    point = share(runs)
+        moded = ok[ok != ""]
+        return (np.mean(moded == "b") if len(moded) else np.nan, np.mean(ok == "") if len(ok) else np.nan)
+    point = shares(runs)
     boot = []
     for _ in range(n_boot):
         rs = [runs[i] for i in rng.integers(0, len(runs), len(runs))]
         rs = [(f[j], m[j]) for f, m in rs for j in [rng.integers(0, len(f), len(f))]]
-        boot.append(share(rs))
-    lo, hi = np.nanpercentile(boot, [2.5, 97.5])
-    return point, lo, hi
+        boot.append(shares(rs))
+    lo, hi = np.nanpercentile(np.array(boot, float), [2.5, 97.5], axis=0)
+    return [(point[q], lo[q], hi[q]) for q in range(2)]
 
 
 def kept_picks(folder, mask):
@@ -71,10 +76,11 @@ for cfg in ("multimodal", "multimodal-unbalanced"):
             print(f"  {m:15s} not trained")
             continue
         v = [by[s][0].mean() for s in sorted(by)]
-        p, lo, hi = share_b([by[s] for s in sorted(by)])
+        (p, lo, hi), (pn, nlo, nhi) = mode_shares([by[s] for s in sorted(by)])
         line = (f"  {m:15s} {np.mean(v):.2f} ± {np.std(v, ddof=1) if len(v) > 1 else float('nan'):.2f}  "
                 + " / ".join(f"s{s} {by[s][0].mean():.2f}" for s in sorted(by))
-                + f"   mode b share of successes {p:.2f} [{lo:.2f}, {hi:.2f}]")
+                + f"   successes picked in b, of those in a mode: {p:.2f} [{lo:.2f}, {hi:.2f}]"
+                + f"; in neither: {pn:.2f} [{nlo:.2f}, {nhi:.2f}]")
         shared = sorted(set(by) & set(runs.get("oracle_subtask", {})))
         if m != "oracle_subtask" and shared:
             d, dlo, dhi = paired_bootstrap_diff(np.array([by[s][0] for s in shared]),
