@@ -6,7 +6,8 @@ end-effector path, gib.demonstrators.grasp_mode_of). Per composition and mask:
   - full-task success (mean ± std over seeds, per seed);
   - the successful rollouts' grasp modes, pooled over seeds: the share in mode b of those picked in a mode, and the
     share picked in neither (a direct approach); 95% bootstrap resampling seeds and then episodes;
-  - each mask minus the ground-truth mask in success (paired bootstrap, gib.stats);
+  - each mask minus the ground-truth mask, and GiB minus each mask, in success (paired bootstrap over the seeds both
+    have, then episodes: gib.stats);
   - where ROOT holds the collection's demos.hdf5 and masks, the share of mode b among the picks each mask trains on:
     the reference for the rollouts' share (a policy that keeps both modes picks in b about as often as its data).
 """
@@ -86,6 +87,11 @@ for cfg in ("multimodal", "multimodal-unbalanced"):
             d, dlo, dhi = paired_bootstrap_diff(np.array([by[s][0] for s in shared]),
                                                 np.array([runs["oracle_subtask"][s][0] for s in shared]))
             line += f"   minus ground truth {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
+        shared = sorted(set(by) & set(runs.get("gib", {})))
+        if m != "gib" and shared:
+            d, dlo, dhi = paired_bootstrap_diff(np.array([runs["gib"][s][0] for s in shared]),
+                                                np.array([by[s][0] for s in shared]))
+            line += f"   GiB minus it {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
         k = kept_picks(f"{ROOT}/{cfg}_s0", m)
         if k:
             line += f"   trained on picks in mode b: {k[0]}/{k[1]} = {k[0] / k[1]:.2f} (good ones {k[2]}/{k[3]})"
