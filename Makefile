@@ -307,7 +307,7 @@ foreign: $(VENV)/.installed
 multimodal: $(VENV)/.installed
 	bash measurements/multimodal/run.sh mm
 
-# its policies (24 at 05's default, 11 TFLOP and about 16 min each with the evaluation: about 3.2 h on 2 cores): JOBS lanes, then the table into mm/policies.txt
+# its policies (24 at 05's default, 11 TFLOP and 16-21 min each with the evaluation: 3.2-4.2 h on 2 cores): JOBS lanes, then the table into mm/policies.txt
 multimodal-policies: multimodal
 	for l in $$(seq 0 $$(($(JOBS) - 1))); do JOBS=$(JOBS) TRAIN_FLAGS="$(TRAIN_FLAGS)" bash measurements/multimodal/policies.sh mm $$l & done; wait
 	$(PY) measurements/multimodal/policies.py mm > mm/policies.txt && cat mm/policies.txt

@@ -6,7 +6,7 @@
 #   LANE (0 or 1 of JOBS=2): this process trains every other policy of the list, so two lanes run side by side:
 #   bash measurements/multimodal/policies.sh mm 0 & bash measurements/multimodal/policies.sh mm 1 &
 # Extra 05 flags (a recipe other than 05's default): TRAIN_FLAGS="--batch-size 64".
-# 24 policies of 11 TFLOP each at 05's default (about 16 min each with its evaluation, beside another: about 3.2 h on 2 cores).
+# 24 policies of 11 TFLOP each at 05's default (16-21 min each with its evaluation, beside another: 3.2-4.2 h on 2 cores).
 set -euo pipefail
 ROOT=${1:-mm}; LANE=${2:-0}; JOBS=${JOBS:-2}
 P=.venv/bin/python
