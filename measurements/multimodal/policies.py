@@ -11,6 +11,7 @@ end-effector path, gib.demonstrators.grasp_mode_of). Per composition and mask:
   - where ROOT holds the collection's demos.hdf5 and masks, the share of mode b among the picks each mask trains on:
     the reference for the rollouts' share (a policy that keeps both modes picks in b about as often as its data).
 """
+import functools
 import glob
 import json
 import re
@@ -48,16 +49,23 @@ def mode_shares(runs, n_boot=2000):
     return [(point[q], lo[q], hi[q]) for q in range(2)]
 
 
+@functools.lru_cache(maxsize=None)
+def pick_labels(folder):
+    """Each demo's pick label (1 good, 0 bad, -1 absent) and grasp mode: read once per collection."""
+    D = load_demos(Path(folder) / "demos.hdf5", obs_keys=[])
+    good = np.array([np.asarray(d["gt_subtask_good"])[0] for d in D["demos"]])
+    with h5py.File(Path(folder) / "demos.hdf5", "r") as h:
+        mode = np.array([h["data"][n].attrs["grasp_mode"] for n in D["demo_names"]]).astype(str)
+    return good, mode
+
+
 def kept_picks(folder, mask):
     """The picks a mask trains on, by mode (the demos' grasp_mode attribute): (mode b among them, all of them,
     mode b among the kept good ones, the kept good ones), or None where ROOT lacks the collection's files."""
     f = Path(folder)
     if not (f / "demos.hdf5").exists() or not (f / f"mask_{mask}.npz").exists():
         return None
-    D = load_demos(f / "demos.hdf5", obs_keys=[])
-    good = np.array([np.asarray(d["gt_subtask_good"])[0] for d in D["demos"]])      # pick: 1 good, 0 bad, -1 absent
-    with h5py.File(f / "demos.hdf5", "r") as h:
-        mode = np.array([h["data"][n].attrs["grasp_mode"] for n in D["demo_names"]]).astype(str)
+    good, mode = pick_labels(folder)
     kept = (np.asarray(np.load(f / f"mask_{mask}.npz")["beta"])[:, 0] == 1) & (good >= 0)
     return (int((kept & (mode == "b")).sum()), int(kept.sum()),
             int((kept & (good == 1) & (mode == "b")).sum()), int((kept & (good == 1)).sum()))

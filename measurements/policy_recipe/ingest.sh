@@ -12,19 +12,6 @@ for f in "$LANE"/results/eval_*_s*.json; do
   python3 -c "import json,sys; d=json.load(open(sys.argv[1])); sys.exit(0 if 'episode_full_task' in d else 1)" "$f" \
     && cp "$f" "$HERE/"
 done
-.venv/bin/python - "$LANE" "$HERE" <<'PY'
-import csv, glob, re, sys, torch
-lane, here = sys.argv[1], sys.argv[2]
-rows = []
-for f in sorted(glob.glob(f"{here}/eval_*_s*.json")):
-    tag, mask, s = re.match(r".*/eval_(.+?)_(all|oracle_subtask)_s(\d+)\.json$", f).groups()
-    m = torch.load(f"{lane}/runs/{tag}_{mask}_s{s}.pt", weights_only=True)["meta"]
-    rows.append(dict(recipe=tag, mask=mask, seed=s, steps=m["steps"], batch_size=m["batch_size"],
-                     flops_per_step=m["flops_per_step"], train_flops=m["train_flops"],
-                     train_time_s=round(m["train_time_s"])))
-with open(f"{here}/runs.csv", "w", newline="") as fh:
-    w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-    w.writeheader()
-    w.writerows(rows)
-PY
+.venv/bin/python measurements/runs_csv.py "$HERE/runs.csv" recipe,mask,seed "$LANE/runs/{recipe}_{mask}_s{seed}.pt" \
+    "$HERE/eval_*_s*.json" '.*/eval_(?P<recipe>.+?)_(?P<mask>all|oracle_subtask)_s(?P<seed>\d+)\.json$'
 .venv/bin/python $HERE/recipe.py

@@ -14,29 +14,8 @@ mkdir -p "$HERE/evals" "$HERE/detect"
 cp "$RUN"/results/eval_*_s*.json "$HERE/evals/"
 cp "$RUN"/data/detect_*.json "$HERE/detect/"
 $PY 04_score.py --summarize "$HERE/detect/" > /dev/null
-$PY - "$RUN" "$HERE" <<'PY'
-import csv, glob, re, sys, torch
-run, here = sys.argv[1], sys.argv[2]
-import os
-try:  # a policy whose checkpoint is not in RUN (trained in an earlier session's folder) keeps its committed row
-    kept = {(r["mask"], r["seed"]): r for r in csv.DictReader(open(f"{here}/runs.csv"))}
-except FileNotFoundError:
-    kept = {}
-rows = []
-for f in sorted(glob.glob(f"{here}/evals/eval_*_s*.json")):
-    mask, s = re.match(r".*/eval_(.+)_s(\d+)\.json$", f).groups()
-    ckpt = f"{run}/runs/policy_{mask}_s{s}.pt"
-    if not os.path.exists(ckpt):
-        rows.append(kept[(mask, s)])
-        continue
-    m = torch.load(ckpt, weights_only=True)["meta"]
-    rows.append(dict(mask=mask, seed=s, steps=m["steps"], batch_size=m["batch_size"], flops_per_step=m["flops_per_step"],
-                     train_flops=m["train_flops"], train_time_s=round(m["train_time_s"])))
-with open(f"{here}/runs.csv", "w", newline="") as fh:
-    w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-    w.writeheader()
-    w.writerows(rows)
-PY
+$PY measurements/runs_csv.py "$HERE/runs.csv" mask,seed "$RUN/runs/policy_{mask}_s{seed}.pt" \
+    "$HERE/evals/eval_*_s*.json" '.*/eval_(?P<mask>.+)_s(?P<seed>\d+)\.json$'
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$HERE/evals" --reference gib --figure "$HERE/success.png" > /dev/null
 mv "$HERE/evals/table.md" "$HERE/table.md"
 MPLBACKEND=Agg $PY 06_eval.py --summarize "$HERE/evals" --reference oracle_subtask --figure "$HERE/.vs_gt.png" > /dev/null
