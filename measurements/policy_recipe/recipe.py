@@ -38,6 +38,7 @@ RECIPES = {                      # recipe tag -> (label, 05 flags)
     "b32snr": ("batch 32, min-SNR weighting, 11900 steps", "--batch-size 32 --loss-weight min-snr --steps 11900"),
     "b32v": ("**05's default since #37**: batch 32, v-prediction, 11900 steps", "--batch-size 32 --prediction v --steps 11900"),
     "vn2980": ("v-prediction, batch 128, 2980 steps", "--prediction v --steps 2980"),
+    "b32vn6000": ("batch 32, v-prediction, 6000 steps (half of 05's default)", "--batch-size 32 --prediction v --steps 6000"),
 }
 
 
