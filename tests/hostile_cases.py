@@ -15,6 +15,7 @@ import pickle
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import h5py
@@ -46,27 +47,26 @@ def make_workspace(repo, ws: Path):
     made by `repo`'s stages."""
     ws.mkdir(parents=True)
     write_synthetic_demos(ws / "demos.hdf5", n_good=6, bad_specs=((0,), (1,), (2,)))
-    steps = [("02_bed.py", [*D, "--out", "bed.npz", *FAST_BED]),
-             ("03_segment.py", [*D, "--out", "seg.npz", "--source", "env", "--figure", ""]),
-             ("04_score.py", [*SCORE, "--method", "all", "--rho", "0", "--out", "mask.npz"]),
-             ("04_score.py", [*SCORE[:-4], "--figures", "figs", "--bed-pool", "none", "--rho", "2", "--method", "gib",
-                              "--out", "mask_gib.npz", "--detect-out", "det/detect_gib.json"]),
-             ("05_train_policy.py", [*TRAIN, "--out", "policy.pt"])]
-    for script, argv in steps:
-        r = run(repo, ws, script, argv)
-        if r.returncode:
-            sys.exit(f"making the workspace: {script} {' '.join(argv)} failed:\n{r.stderr[-2000:]}")
+    # three waves of independent stages, each wave's subprocesses side by side (the suite's time, 2 cores)
+    waves = [[("02_bed.py", [*D, "--out", "bed.npz", *FAST_BED]),
+              ("03_segment.py", [*D, "--out", "seg.npz", "--source", "env", "--figure", ""])],
+             [("04_score.py", [*SCORE, "--method", "all", "--rho", "0", "--out", "mask.npz"]),
+              ("04_score.py", [*SCORE[:-4], "--figures", "figs", "--bed-pool", "none", "--rho", "2", "--method", "gib",
+                               "--out", "mask_gib.npz", "--detect-out", "det/detect_gib.json"])],
+             [("05_train_policy.py", [*TRAIN, "--out", "policy.pt"]),
+              ("06_eval.py", ["--summarize", "results", "--figure", "results/success.png"]),
+              ("04_score.py", ["--summarize", "det"])]]
+    (ws / "results").mkdir()
+    (ws / "results" / "eval_all_s0.json").write_text(json.dumps(EVAL_OK))
+    for wave in waves:
+        with ThreadPoolExecutor(len(wave)) as pool:
+            done = list(pool.map(lambda step: (step, run(repo, ws, *step)), wave))
+        for (script, argv), r in done:
+            if r.returncode:
+                sys.exit(f"making the workspace: {script} {' '.join(argv)} failed:\n{r.stderr[-2000:]}")
     ck = torch.load(ws / "policy.pt", weights_only=True)
     ck["meta"]["env_args"] = {"env_name": "GiBDrawer", "type": "gib_mujoco", "env_kwargs": {"obs": "lowdim"}}
     torch.save(ck, ws / "policy_drawer.pt")   # the same policy, claiming the drawer task (06 reaches its rollout)
-    (ws / "results").mkdir()
-    (ws / "results" / "eval_all_s0.json").write_text(json.dumps(EVAL_OK))
-    r = run(repo, ws, "06_eval.py", ["--summarize", "results", "--figure", "results/success.png"])
-    if r.returncode:
-        sys.exit(f"making the workspace: 06 --summarize failed:\n{r.stderr[-2000:]}")
-    r = run(repo, ws, "04_score.py", ["--summarize", "det"])
-    if r.returncode:
-        sys.exit(f"making the workspace: 04 --summarize failed:\n{r.stderr[-2000:]}")
 
 
 # ----------------------------------------------------------------------------

@@ -94,7 +94,7 @@ def test_sampler_recovers_two_modes_of_a_1d_action_distribution(den):
     obs = torch.zeros(n, 2, 1)
     pol = DiffusionPolicy(cfg, Normalizer.fit(obs.reshape(-1, 1)), Normalizer.fit(acts.reshape(-1, 1)))
     opt = torch.optim.Adam(pol.net.parameters(), lr=2e-3)
-    for it in range(300):
+    for it in range(150):
         b = torch.randint(0, n, (128,), generator=g)
         loss = pol.per_sample_loss(obs[b], acts[b], generator=g).mean()
         opt.zero_grad()
