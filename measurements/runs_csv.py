@@ -28,7 +28,10 @@ def main(out, keys, ckpt_pattern, eval_glob, eval_regex):
         kept = {}
     rows = []
     for f in sorted(glob.glob(eval_glob)):
-        key = re.match(eval_regex, f).groupdict()
+        hit = re.match(eval_regex, f)
+        if hit is None:
+            sys.exit(f"runs_csv: {f} does not match {eval_regex!r}: rename it <...>_s<seed>.json as the ingest script expects")
+        key = hit.groupdict()
         ckpt = ckpt_pattern.format(**key)
         if os.path.exists(ckpt):
             m = torch.load(ckpt, weights_only=True)["meta"]
