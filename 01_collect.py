@@ -68,7 +68,9 @@ import numpy as np
 from gib.demonstrators import (CROWD_ERROR_KINDS, ERROR_KINDS, ERROR_NAMES, MAX_STEPS, Demonstrator, crowd_users,
                                expert_style, lay_style, recoveries_of, user_style)
 from gib.env import DrawerEnv
-from gib.io import (IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_paths, check_range, is_lay, run_cli,
+from gib import names
+from gib.provenance import made_with_json
+from gib.io import (HelpFormatter, IMAGE_KEYS, SUBTASK_NAMES, UserError, atomic_path, check_paths, check_range, is_lay, run_cli,
                     signal_bounds)
 from gib.progress import progress_bar
 
@@ -204,6 +206,7 @@ def write_hdf5(path, demos, env_args, users=()):
             data.attrs["total"] = int(sum(d["T"] for d in demos))
             data.attrs["env_args"] = json.dumps(env_args)
             data.attrs["subtask_names"] = json.dumps(SUBTASK_NAMES)
+            data.attrs["made_with"] = made_with_json()   # the versions and lock that wrote it (gib/provenance.py)
             if users:  # the crowd's users: their habits and error propensity (absent in the expert-rich set)
                 data.attrs["lay_users"] = json.dumps({u.name: dict(propensity=u.propensity, **vars(u.habits))
                                                       for u in users})
@@ -277,11 +280,13 @@ def build_parser():
     p = argparse.ArgumentParser(
         description="Stage 01: collect expert and simulated lay-user demonstrations of the drawer task "
                     "into a robomimic-layout HDF5 (data/demos.hdf5).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=HelpFormatter)
     p.add_argument("--config", default="crowd", choices=sorted(CONFIGS),
-                   help="named data set: " + "; ".join(f"{k}: {v['n_expert']} expert + {v['n_lay']} lay demos"
-                                                       + (f" from {v['lay_users']} users" if v["lay_users"] else "")
-                                                       for k, v in CONFIGS.items()))
+                   help="named data set: " + "; ".join(
+                       f"{k}: {v['n_expert']} expert + {v['n_lay']} lay demos"
+                       + (f" from {v['lay_users']} users, error rate {v['error_rate']:g}" if v["lay_users"] else "")
+                       + (f", grasp mode b in a share {v['mode_b_share']:g} of them" if v.get("mode_b_share") is not None
+                          else "") for k, v in CONFIGS.items()))
     p.add_argument("--n-expert", type=int, default=None, help="number of expert demos (successful ones kept); "
                                                               "None: --config's")
     p.add_argument("--n-lay", type=int, default=None,
@@ -304,9 +309,10 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0, help="seed of the whole collection (deterministic)")
     p.add_argument("--obs", default="lowdim", choices=["lowdim", "image"],
                    help="low-dim observations only, or also two camera streams (--image-size)")
-    p.add_argument("--out", default="data/demos.hdf5", help="output HDF5 file")
+    p.add_argument("--out", default=None, help="output HDF5 file (default: data/demos.hdf5, with a token per setting "
+                   "that differs from the default, gib.names: --seed 101 -> data/demos_seed101.hdf5)")
     p.add_argument("--figures", default="figures", help="folder for collect_paths.png and collect_frames.png "
-                                                        "('' to skip figures)")
+                                                        "('' to skip figures); a variant run's default is figures/<out name>/")
     p.add_argument("--image-size", type=int, default=84, help="camera image size with --obs image")
     return p
 
@@ -326,8 +332,23 @@ def resolve_config(args):
     return args
 
 
+COLLECT_SKIP = ("out", "figures", "config")   # the config is named first; the figures never change the data
+
+
+def default_out(args) -> str:
+    """data/demos[_config-<name>][_<token>...].hdf5: each flag that differs from its --config's value (gib.names)."""
+    reference = build_parser().parse_args(["--config", args.config])
+    resolve_config(reference)
+    tag = names.join(f"config-{args.config}" if args.config != "crowd" else "",
+                     *names.tokens(build_parser(), args, COLLECT_SKIP, reference))
+    return f"data/demos{'_' * bool(tag)}{tag}.hdf5"
+
+
 def main(args):
     resolve_config(args)
+    if args.out is None:
+        args.out = default_out(args)
+        args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "demos")
     if not (0 <= args.n_expert <= 100000 and 0 <= args.n_lay <= 100000):
         raise UserError(f"--n-expert {args.n_expert} / --n-lay {args.n_lay}: counts must be in [0, 100000]")
     if args.n_expert + args.n_lay == 0:

@@ -49,20 +49,17 @@ import numpy as np
 import torch
 from gib.progress import progress_bar
 
-from gib.io import (IMAGE_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
+from gib import names
+from gib.io import (HelpFormatter, IMAGE_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
                     describe_keys, load_demos, lowdim_keys, require_file, require_finite, run_cli, save_npz, save_torch,
                     seed_everything)
 from gib.scoring import POOL_SEEDS, bed_run_path
 from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
                       with_deltas)
 
-# Deviation (what phi sees): the paper's phi maps a state s_t to z_t. Here phi also sees the
-# step-to-step change s_t - s_{t-1} of the hand, gripper and object observations (as a frame
-# stack or robomimic's velocity keys would give it). Errors such as hesitating on the spot
-# visit nominal STATES; only their motion is off. Chosen on held-out collections (01_collect.py
-# --seed 1 and 2, never the default data): GiB's subtask AUROC 0.978 -> 0.985 and 0.961 -> 0.975.
-# `--delta-keys` with no keys gives the paper's states-only encoder.
-# (object-state is robosuite's name for the object observation that 01 calls object.)
+# Deviation (what phi sees): phi also sees each state's change since the previous step (hand, gripper, object):
+# a hesitation visits nominal states, only its motion is off (docs/expert_rich.md; `--delta-keys` alone: the
+# paper's states-only phi). object-state is robosuite's name for 01's object.
 DELTA_KEYS = ("robot0_eef_pos", "robot0_gripper_qpos", "object", "object-state")
 
 
@@ -148,12 +145,8 @@ def bed_step(bed: Bed, data, rows, demo_of_sample, path, args, warm: bool) -> di
     lo, hi, frac = path
     N = len(demo_of_sample) // args.steps_per_demo
     phi, obs = bed.phi, data["obs"]
-    # Deviation (encoder gradient): by default phi learns from the action term only; the goal
-    # and path terms move w, not phi. Measured on the default data set: when they also train
-    # phi, phi pulls the demos that currently have w = 1 together, which locks in early
-    # mistakes (lay-vs-expert AUROC of r 0.96 instead of 1.00, 28/30 rejected lay instead of
-    # 30/30 with seed 0) and squeezes z of good demos into a near-singular cloud (condition
-    # number of a subtask's covariance 1e7-1e14 instead of ~1e4).
+    # Deviation (encoder gradient): phi learns from the action term only; the goal and path terms move w. When
+    # they also train phi, it locks in early mistakes and squeezes z into a near-singular cloud (docs/expert_rich.md).
     path_rows = torch.cat([lo.reshape(-1), hi.reshape(-1)])
     if args.encoder_grad == "all":   # one batch, gradients through every latent
         z_all = phi(bed.embedder.to_tensors(obs, torch.cat([rows, path_rows]).numpy()))
@@ -328,14 +321,18 @@ def demo_groups(data):
     return out
 
 
-def report(data, w, w_binary, log=print):
-    """Log the final w; measure w_binary = 0 against the demos that have a bad subtask (labels: measuring only)."""
-    order = np.argsort(w, kind="stable")
-    log("final w, sorted (name, operator, w, ground-truth errors):")
-    for i in order:
-        errs = data["gt_errors"][i]
-        errs = ",".join(e for e in errs if e) if errs else ""
-        log(f"  {data['names'][i]:>9s}  {str(data['operator'][i]):7s}  w={w[i]:.3f}  {errs}")
+def report(data, w, w_binary, log=print, verbose=False):
+    """Log a summary of the final w (every demo's with verbose); measure w_binary = 0 against the demos that have
+    a bad subtask (labels: measuring only)."""
+    rejected_names = [data["names"][i] for i in np.flatnonzero(w_binary == 0)]
+    log(f"final w: {int((w_binary == 1).sum())} of {len(w)} demos kept (w_binary 1), {len(rejected_names)} rejected, "
+        f"{int(((w > 0.01) & (w < 0.99)).sum())} with 0.01 < w < 0.99; rejected: {' '.join(rejected_names) or 'none'}")
+    if verbose:
+        log("final w, sorted (name, operator, w, ground-truth errors):")
+        for i in np.argsort(w, kind="stable"):
+            errs = data["gt_errors"][i]
+            errs = ",".join(e for e in errs if e) if errs else ""
+            log(f"  {data['names'][i]:>9s}  {str(data['operator'][i]):7s}  w={w[i]:.3f}  {errs}")
     groups = np.array([str(g) for g in demo_groups(data)])
     metrics = dict(n_demos=len(w), n_rejected=int((w_binary == 0).sum()))
     bad = groups == "lay, bad subtask"
@@ -359,14 +356,18 @@ def report(data, w, w_binary, log=print):
 def build_parser():
     p = argparse.ArgumentParser(
         description="BED (Eq. 3): learn latents z and a weight w per demonstration (1 good, 0 bad).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=HelpFormatter)
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
-    p.add_argument("--out", default="data/bed.npz", help="output .npz; the encoder checkpoint goes beside it (.pt)")
+    p.add_argument("--out", default=None, help="output .npz; the encoder checkpoint goes beside it (.pt). Default: "
+                   "bed.npz beside --data, bed_<variant>.npz for data/demos_<variant>.hdf5, with a token per "
+                   "non-default flag (gib.names), e.g. bed_m0.5.npz")
     p.add_argument("--seed", type=int, default=0, help="random seed of the run written to --out (same seed, same result)")
     p.add_argument("--pool-seeds", type=int, nargs="*", default=list(POOL_SEEDS), metavar="SEED",
                    help="more BED runs, one per seed, each written beside --out as <out stem>_s<seed>.npz (+ .pt), "
                         "for 04's --bed-pool (NOT the paper; docs/pooling.md); the flag with no seeds: one run")
-    p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png ('' to skip)")
+    p.add_argument("--figures", default="figures", help="folder for bed_weights.png and bed_loss.png ('' to skip); a "
+                   "variant run's default is figures/<out name>/")
+    p.add_argument("--verbose", action="store_true", help="log every demo's final w (by default: counts and the rejected)")
     g = p.add_argument_group("Eq. 3")
     g.add_argument("--c", type=float, default=20.0, help="weight of the action-consistency (BC) term")
     g.add_argument("--h", type=float, default=1.0, help="weight of the goal-consistency term")
@@ -432,18 +433,18 @@ def run_bed(data, args, out: Path, figs: Path | None) -> dict:
     w = bed.w.detach().numpy().astype(np.float32)
     w_binary = np.round(w).astype(np.int8)
     z = embed_all(bed.phi, bed.embedder, data)
-    metrics = report(data, w, w_binary)
+    metrics = report(data, w, w_binary, verbose=args.verbose)
 
     # the pair bed.npz + bed.pt shares one run id; both are checked finite before either is written.
     # The id is a hash of what the run produced (w, z) and its settings (the arguments but the file
     # paths and the pool), so it is deterministic for a --seed (same bytes on a rerun) and differs between
     # any two runs whose results differ.
-    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("data", "out", "figures", "pool_seeds"))
+    settings = sorted((k, v) for k, v in vars(args).items() if k not in ("data", "out", "figures", "pool_seeds", "verbose"))
     run_id = hashlib.sha256(w.tobytes() + z.tobytes() + repr(settings).encode()).hexdigest()[:32]
     arrays = dict(demo_names=np.array(data["names"]), w=w, w_binary=w_binary, z=z,
                   episode_ends=data["ends"].astype(np.int64), run_id=np.array(run_id))
     ck = encoder_checkpoint(bed.phi, bed.embedder.standardiser, extra=dict(
-        head=bed.head.state_dict(), args={k: v for k, v in vars(args).items() if k != "pool_seeds"},
+        head=bed.head.state_dict(), args={k: v for k, v in vars(args).items() if k not in ("pool_seeds", "verbose")},
         demo_names=list(data["names"]), w=w.tolist(), run_id=run_id))
     fix = f"BED diverged (lower --lr / --lr-w); {out} and {ckpt} are left as they were"
     require_finite(arrays, f"refusing to write {out}", fix)
@@ -462,14 +463,25 @@ def run_bed(data, args, out: Path, figs: Path | None) -> dict:
     return metrics
 
 
+BED_SKIP = ("data", "out", "figures", "pool_seeds", "verbose")   # flags that do not change bed.npz (gib.names)
+
+
+def default_out(args) -> str:
+    """bed<data variant>[_<token>...].npz beside --data (gib.names): data/demos.hdf5 -> data/bed.npz,
+    --m 0.5 -> data/bed_m0.5.npz, data/demos_seed101.hdf5 -> data/bed_seed101.npz."""
+    tag = names.join(names.suffix_of(args.data, "demos"), *names.tokens(build_parser(), args, BED_SKIP))
+    return str(Path(args.data).parent / f"bed{'_' * bool(tag)}{tag}.npz")
+
+
 def main(args):
+    if args.out is None:
+        args.out = default_out(args)
+        args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "bed")
     validate(args)
     require_file(args.data, "01_collect.py")
-    # Deviation (--pool-seeds, not the paper, which trains BED once): more runs of other seeds, which
-    # 04 pools (gib/scoring.py pooled_scores; docs/pooling.md). Where BED must keep demos with errors,
-    # its seed decides which bad subtasks GiB finds (5, 11 and 15 of the crowd's 15 partial closes at
-    # seeds 0, 1, 2); pooling three runs raised GiB's mean F1 on held-out collections 101-106 from 0.895
-    # to 0.949. Each run is the one `--seed s --out <out stem>_s<s>.npz` would give alone, without figures.
+    # Deviation (--pool-seeds, not the paper, which trains BED once): runs of other seeds, which 04 pools, since
+    # BED's seed decides which bad subtasks GiB finds (docs/pooling.md). Each is the run `--seed s --out
+    # <out stem>_s<s>.npz` gives alone, without figures.
     runs = [(args.seed, Path(args.out))] + [(s, bed_run_path(args.out, s)) for s in args.pool_seeds]
     figs = Path(args.figures) if args.figures else None
     outs = {}

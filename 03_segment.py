@@ -47,11 +47,13 @@ Example:
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from collections import defaultdict
 
 import numpy as np
 
-from gib.io import UserError, check_paths, check_range, is_lay, load_demos, obs_keys_of, run_cli, save_npz, signal_bounds
+from gib import names
+from gib.io import HelpFormatter, UserError, check_paths, check_range, is_lay, load_demos, obs_keys_of, run_cli, save_npz, signal_bounds
 
 MADE_BY = "01_collect.py"
 
@@ -260,9 +262,10 @@ def print_comparison(subtask_names, stats, by_group, by_group_alt, rule, alt_rul
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description="Stage 03: segment each demo into subtasks [start, end) (GiB, 'Subtask segmentation').",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=HelpFormatter)
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
-    p.add_argument("--out", default="data/segments.npz", help="output segments artifact")
+    p.add_argument("--out", default=None, help="output segments artifact (default: segments.npz beside --data, "
+                   "segments_<variant>.npz for data/demos_<variant>.hdf5, with a token per non-default flag, gib.names)")
     p.add_argument("--source", default="heuristic", choices=["heuristic", "env", "file"],
                    help="heuristic: gripper and end-effector-height cues only; env: the HDF5's subtask signals; "
                         "file: your own boundaries (--bounds)")
@@ -286,11 +289,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="heuristic: 'close' is present only if the fingers close again after the place "
                         "release (else the demo gave up and its tail stays in 'place'), or (the first script) "
                         "is always the rest of the demo")
-    p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip)")
+    p.add_argument("--figure", default="figures/segments.png", help="figure path ('' to skip); a variant run's "
+                   "default is figures/segments_<variant>.png")
     return p
 
 
+def default_out(args) -> str:
+    """segments<data variant>[_<token>...].npz beside --data (gib.names); --bounds names its CSV's stem."""
+    n = argparse.Namespace(**vars(args))
+    n.bounds = Path(args.bounds).stem if args.bounds else None
+    tag = names.join(names.suffix_of(args.data, "demos"), *names.tokens(build_parser(), n, ("data", "out", "figure")))
+    return str(Path(args.data).parent / f"segments{'_' * bool(tag)}{tag}.npz")
+
+
 def main(args):
+    if args.out is None:
+        args.out = default_out(args)
+        if args.figure == "figures/segments.png" and Path(args.out).stem != "segments":
+            args.figure = f"figures/{Path(args.out).stem}.png"
     check_range("lift", args.lift, 0.0, lo_open=True, what="metres")
     check_range("open_frac", args.open_frac, 0.0, 1.0, lo_open=True, hi_open=True)
     if args.empty_width != -1.0:

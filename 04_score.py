@@ -7,25 +7,18 @@ every latent step gets its Mahalanobis distance d to its subtask's Gaussian (Eq.
 score is the mean d over its steps; the rho highest-scoring subtasks get beta_ij = 0, all others 1
 (Eq. 2).
 
-This file holds the paper's method; `--scoring paper --bed-pool none --rho N` runs exactly that. The
-default run, the crowd's, adds three of the project's own, chosen on held-out collections; each lives
-in gib/scoring.py, says what it changes, and is called here at a line marked "Deviation":
-  --scoring robust (the default; 'paper' is Eq. 4-6 exactly): 4 phase Gaussians per subtask, fitted
-      by MinCovDet, a subtask's score the 90th percentile of its d;
-  --bed-pool auto (the default; 'none' is the paper's single BED run): scores pooled over the BED
-      runs 02 trains (seeds 0, 1, 2);
-  --rho auto (the default; an integer fixes rho, as the paper does): rho from Otsu's split of each
-      subtask's scores (--rho-rule otsu) or from a tolerance (--rho-rule tolerance).
-Detection metrics against the labels (measuring only) are in gib/detection.py; the flags and
-input checks in gib/score_cli.py.
+This file holds the paper's method; `--paper` runs exactly that (`--scoring paper --bed-pool none`). The
+default run, the crowd's, adds three of the project's own, chosen on held-out collections (gib/scoring.py,
+each called here at a line marked "Deviation"): --scoring robust (4 phase Gaussians per subtask, fitted by
+MinCovDet, a subtask's score the 90th percentile of its d), --bed-pool auto (scores pooled over 02's three BED
+runs) and --rho auto (rho by Otsu's split of each subtask's scores; an integer fixes it, as the paper does).
+Flags and input checks: gib/score_cli.py; detection against the labels (measuring only): gib/detection.py.
 
---method picks the mask (all applied the same way, as in the paper's Table II):
-  gib             Eq. 4-6 + Eq. 2.            all       keep every subtask ("All data").
-  oracle          keep only the demos whose every subtask is labelled good ("Only Good").
-  oracle_subtask  drop exactly the ground-truth bad subtasks (GiB's upper bound; not in the paper).
-  bed             drop every subtask of the demos with w_binary = 0 (stage 02).
-  lof, deminf     LOF per subtask, top rho dropped; DemInf's worst demos dropped until about rho
-                  subtasks are gone (gib/baselines.py).
+--method picks the mask (all applied the same way, as in the paper's Table II): gib (Eq. 4-6 + Eq. 2);
+all (keep everything, "All data"); oracle (only the demos whose every subtask is labelled good, "Only Good");
+oracle_subtask (drop exactly the labelled bad subtasks; GiB's upper bound, not in the paper); bed (drop the
+demos with w_binary = 0); lof (LOF per subtask, top rho dropped), deminf (the worst demos until about rho
+subtasks are gone; gib/baselines.py); s2i (a few labelled good demos' contrastive vote; gib/s2i.py).
 
 Conventions: an absent subtask (an incomplete demo; start == end in segments.npz) has no steps,
 its score is NaN, it is never ranked, rho counts PRESENT subtasks only and its beta is 1 (nothing
@@ -34,28 +27,25 @@ step t belongs to.
 
 Reads:  data/demos.hdf5 (01), data/bed.npz and the pool runs data/bed_s1.npz, data/bed_s2.npz (02),
         data/segments.npz (03)
-Writes: data/mask_<method>.npz (keys in the README's artifact contract), data/detect_<method>.json
-        (where the HDF5 has labels), --export HDF5 (the curated data set for any learner: gib/export.py),
-        figures/scores_ranked.png, figures/latent_pca.png,
-        figures/mahalanobis_contrast.png and _expert.png (gib)
+Writes: data/mask_<method>[_<variant>].npz (README's artifact contract; the name follows every non-default
+        setting, gib/names.py), data/detect_<...>.json (where the HDF5 has labels), --export HDF5 (gib/export.py),
+        figures/scores_ranked.png, latent_pca.png, mahalanobis_contrast.png and _expert.png (gib)
 
 Example:
-    python 04_score.py                           # the default GiB mask: data/mask_gib.npz
-    python 04_score.py --rho 40                  # rho fixed, as in the paper (which tunes it on policies)
-    python 04_score.py --scoring paper --bed-pool none --rho 40 --out data/mask_paper.npz   # the paper exactly
-    python 04_score.py --method lof              # a baseline, removing as many subtasks as GiB
+    python 04_score.py                        # the default GiB mask: data/mask_gib.npz
+    python 04_score.py --paper --rho 40       # the paper, exactly: data/mask_gib_paper_rho40.npz
+    python 04_score.py --rho 40               # the project's scoring at a fixed rho: data/mask_gib_rho40.npz
+    python 04_score.py --method lof           # a baseline, removing as many subtasks as GiB: data/mask_lof.npz
 """
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 
 from gib import recovery, scoring
-from gib.detection import detection_metrics, print_metrics, summarize_detection
-from gib.io import (UserError, atomic_path, beta_digest, is_lay, require_finite, run_cli, save_json, save_npz,
+from gib.detection import detection_report
+from gib.io import (UserError, is_lay, require_finite, run_cli, save_json, save_npz,
                     seed_everything, subtask_rows)
-from gib.score_cli import Inputs, build_parser as cli_parser, load_inputs, load_pool, validate
+from gib.score_cli import Inputs, build_parser as cli_parser, load_inputs, load_pool, print_gaussians, validate
 
 
 # ----------------------------------------------------------------------------
@@ -209,30 +199,10 @@ def gib_pooled(x: Inputs, args, with_rho=True):
 
 
 def choose_rho(x: Inputs, args) -> int:
-    """--rho auto: gib/scoring.py's label-free rule on GiB's scores (the same rho for every method).
+    """--rho auto: a label-free rule on GiB's scores, the same rho for every method (gib.scoring.choose_rho).
     Deviation: the paper tunes rho on policy success (its rho figure); this needs neither labels nor policies."""
-    names = x.subtask_names
-    if args.rho_rule == "otsu":
-        S = gib_pooled(x, args, with_rho=False)[0] if x.pool else gib_scored(x, args)[1]
-        require_finite(S[x.present], "GiB's scores of present subtasks (--rho-rule otsu)",
-                       f"not writing {args.out} (the previous file, if any, is left as it was); check {args.bed}")
-        counts = scoring.otsu_counts(S, x.present)
-        print(f"--rho auto --rho-rule otsu ({args.scoring_label}): rho = {sum(counts)} (the upper classes of "
-              f"Otsu's split of each subtask's log scores: " + ", ".join(f"{n} {c}" for n, c in zip(names, counts)) + ")")
-        return int(sum(counts))
-    if x.pool:  # pooled_scores' count: present subtasks above their tolerance on average
-        _, rho, tau = gib_pooled(x, args)
-        print(f"--rho auto ({args.scoring_label}): rho = {rho} (present subtasks whose out-of-sample score is "
-              f"above their tolerance on average over the runs; tolerances per run: "
-              + "; ".join(", ".join(f"{n} {t:.2f}" for n, t in zip(names, row)) for row in tau) + ")")
-        return rho
-    scored = gib_scored(x, args)
-    rho, tol = scoring.label_free_rho(*out_of_sample(x, args, x.z, x.w_binary, scored), x.present)
-    print(f"--rho auto ({args.scoring_label}): rho = {rho} (present subtasks whose out-of-sample score is above "
-          f"their tolerance, median + 3 MAD of the w = 1 demos' scores, own or leave-one-out: " +
-          ", ".join(f"{n} {t:.2f} ({'own' if scoring.uses_own_scores(g) else 'leave-one-out'})"
-                    for n, t, g in zip(names, tol, scored[2])) + ")")
-    return rho
+    return scoring.choose_rho(x, args, lambda: gib_scored(x, args), lambda with_rho: gib_pooled(x, args, with_rho),
+                              lambda scored: out_of_sample(x, args, x.z, x.w_binary, scored))
 
 
 # ----------------------------------------------------------------------------
@@ -245,14 +215,7 @@ def mask_gib(x: Inputs, args):
     if x.pool:
         scores = gib_pooled(x, args, with_rho=False)[0]                   # Deviation: gib/scoring.py
     beta = top_rho_beta(scores, x.present, args.rho)                          # Eq. (2)
-    print(f"GiB ({args.scoring_label}): Gaussians from the {int(x.w_binary.sum())}/{len(x.names)} demos "
-          f"with w = 1 (latent size {x.z.shape[1]})" + (f"; pooled with {len(x.pool)} more BED runs, w = 1 demos "
-          + ", ".join(str(int(wb.sum())) for _, _, wb in x.pool) if x.pool else ""))
-    for j, per_phase in enumerate(gaussians):
-        for b, g in enumerate(per_phase):
-            where = x.subtask_names[j] + (f" {b + 1}/{len(per_phase)}" if len(per_phase) > 1 else "")
-            print(f"  {where:<12} |X^j| = {g['n']:>6}  cond(Sigma^j) = {g['cond']:.3g}  "
-                  f"eigenvalues floored: {g['n_floored']} {g['note']}")
+    print_gaussians(x, args, gaussians)
     return dict(scores=scores, beta=beta, d=d, gaussians=gaussians, own_scores=own_scores)
 
 
@@ -345,15 +308,16 @@ MASKS = {"gib": mask_gib, "all": mask_all, "oracle": mask_oracle, "oracle_subtas
 # the stage
 # ----------------------------------------------------------------------------
 def main(args):
-    if args.summarize:
-        folder = Path(args.summarize)
-        text = summarize_detection(folder)
-        with atomic_path(folder / "detection.md") as tmp:
-            Path(tmp).write_text(text)
-        print(text + f"\nwrote {folder / 'detection.md'}")
-        return text
+    if args.summarize:   # a report, not a stage run (gib/report.py)
+        from gib.report import write_detection_summary
+
+        return write_detection_summary(args.summarize)
     name, out, detect_out, figs = validate(args)
     args.out = out
+    uses_scores = args.method == "gib" or args.rho == "auto"
+    print(f"04_score.py {name}: " + ("" if not uses_scores else "the paper's scoring, Eq. 4-6 on one BED run" if
+          args.paper else "the project's scoring (robust, pooled BED runs; NOT the paper, gib/scoring.py)")
+          + f"{', ' if uses_scores else ''}rho {args.rho if args.rho != 'auto' else 'auto, ' + args.rho_rule + ' rule'} -> {out}")
     seed_everything(args.seed)
 
     x = load_inputs(args)
@@ -397,18 +361,8 @@ def main(args):
         check_exports_something(step_weight, args.export, args.data)
     print(f"{args.method}: removed {int((x.present & (beta == 0)).sum())} of {n_present} present subtasks "
           f"(rho = {args.rho}); {int(step_weight.sum())}/{len(step_weight)} steps kept")
-    metrics = None
-    if x.has_gt:  # labels measure the mask; they never make it
-        metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
-        if recs is not None:
-            metrics["recoveries"] = [dict(r, demo=x.names[r["demo"]], subtask=x.subtask_names[r["subtask"]])
-                                     for r in recs]
-        metrics.update(method=name, data=str(args.data), segments=str(args.segments), mask=out.name,
-                       beta_sha256=beta_digest(beta), scoring=scoring_used or None, bed=str(args.bed),
-                       bed_pool=[p for p, _, _ in x.pool] if scoring_used and x.pool else None)
-        print_metrics(name, metrics)
-    else:
-        print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")
+    # labels measure the mask; they never make it (None without labels)
+    metrics = detection_report(x, args, name, scores, beta, recs, scoring_used)
     if figs:
         from gib.figures import save_score_figures
 

@@ -17,14 +17,15 @@ Writes: runs/policy_<method>_s<seed>.pt, a checkpoint with the config, the
         env_args, step limit for evaluation, loss curve, training time and FLOPs: flops_per_step, train_flops).
 
 Example:
-    python 05_train_policy.py --data data/demos.hdf5 --mask data/mask_gib.npz \
-        --seed 0 --out runs/policy_gib_s0.pt
+    python 05_train_policy.py                                   # runs/policy_gib_s0.pt
+    python 05_train_policy.py --mask data/mask_bed.npz --seed 3   # runs/policy_bed_s3.pt
 """
 from __future__ import annotations
 
 import argparse
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -32,14 +33,12 @@ from gib.progress import progress_bar
 
 from gib.diffusion import (EMA, DiffusionPolicy, Normalizer, PolicyConfig, flat_obs, make_checkpoint, resolve_device,
                            training_step_flops)
-from gib.io import (DRAWER_ACTION_DIM, DRAWER_ENV, LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
+from gib import names
+from gib.io import (HelpFormatter, DRAWER_ACTION_DIM, DRAWER_ENV, LOWDIM_KEYS, UserError, check_demo_names, check_paths, demo_starts, describe_keys, load_demos, lowdim_keys,
                     load_mask, run_cli, save_torch, seed_everything)
 
-# Deviation: the paper trains 200 epochs with Diffusion Policy's defaults. Here 11900 steps of batch 32
-# (11.0 TFLOP, ~26 epochs of the default data) with v-prediction (gib/diffusion.py): on held-out crowd
-# collection 101 this recipe matches the plateau of the earlier one (batch 128, 12000 steps, epsilon;
-# 44 TFLOP) on All data and on the ground-truth mask (docs/policy_recipe.md). The earlier recipe is
-# `--batch-size 128 --steps 12000 --prediction epsilon`.
+# Deviation: the paper trains 200 epochs with Diffusion Policy's defaults; this recipe (v-prediction, batch 32,
+# 11900 steps) matches the earlier plateau at a quarter of its FLOPs (docs/policy_recipe.md).
 DEFAULT_STEPS = 11900
 DEFAULT_BATCH = 32
 DEFAULTS = PolicyConfig(obs_dim=0)  # the policy's hyperparameters, documented once in gib/diffusion.py
@@ -47,14 +46,15 @@ DEFAULTS = PolicyConfig(obs_dim=0)  # the policy's hyperparameters, documented o
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Train a Diffusion Policy on masked demos (GiB Eq. 2).",
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                                formatter_class=HelpFormatter)
     p.add_argument("--data", default="data/demos.hdf5", help="robomimic-layout HDF5 from 01_collect.py")
     p.add_argument("--mask", default="data/mask_gib.npz", help="mask from 04_score.py (its step_weight = beta per step)")
     p.add_argument("--seed", type=int, default=0, help="training seed (init, batches, noise)")
     p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
                    help="number of gradient steps (the default recipe's, docs/policy_recipe.md; the earlier recipe "
                         "was 12000 at batch 128)")
-    p.add_argument("--batch-size", type=int, default=DEFAULT_BATCH)
+    p.add_argument("--batch-size", type=int, default=DEFAULT_BATCH,
+                   help="samples per gradient step (the earlier recipe's was 128)")
     p.add_argument("--lr", type=float, default=1e-3, help="AdamW peak learning rate (linear warm-up, then cosine decay to 0)")
     p.add_argument("--warmup", type=int, default=500, help="linear learning-rate warm-up steps (at most --steps/10)")
     p.add_argument("--denoiser", choices=["mlp", "unet"], default=DEFAULTS.denoiser,
@@ -73,10 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--obs-keys", nargs="+", action="extend", default=None, metavar="KEY",
                    help="the low-dim obs keys the policy sees; default: every low-dim key of --data (01's five)")
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
-    p.add_argument("--threads", type=int, default=2,
-                   help="torch CPU threads (results are deterministic for a given --seed and --threads); "
-                        "when two trainings share 2 cores (make -j2) use 1: 2 threads x 2 jobs is slower")
-    p.add_argument("--out", default="runs/policy_gib_s0.pt", help="checkpoint to write")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads (results are deterministic for a given --seed and --threads; make trains "
+                        "with 1, two at once): 2 is 1.2x faster alone, 4x slower beside another training "
+                        "(docs/policy_recipe.md)")
+    p.add_argument("--out", default=None,
+                   help="checkpoint to write (default: runs/policy_<mask name minus mask_>_s<seed>.pt, runs/ beside "
+                        "the mask's data/, with a token per other non-default flag, gib.names)")
     return p
 
 
@@ -153,8 +156,21 @@ def load_training_data(args):
                 collection_seeds=[d["seed"] for d in D["demos"] if d["seed"] is not None])
 
 
+TRAIN_SKIP = ("data", "mask", "seed", "out", "device")   # the seed is always in the name; the rest never change it
+
+
+def default_out(args) -> str:
+    """runs/policy_<mask stem minus mask_>[_<token>...]_s<seed>.pt (gib.names): data/mask_bed.npz --seed 3 ->
+    runs/policy_bed_s3.pt; --steps 3000 -> runs/policy_gib_steps3000_s0.pt."""
+    mask = Path(args.mask)
+    stem = mask.stem[len("mask_"):] if mask.stem.startswith("mask_") else mask.stem
+    tag = names.join(names.safe(stem, 120), *names.tokens(build_parser(), args, TRAIN_SKIP), f"s{args.seed}")
+    return str(names.sibling_folder(mask, "runs") / f"policy_{tag}.pt")
+
+
 def main(args):
     check_args(args)
+    args.out = args.out or default_out(args)
     check_paths({"--data": args.data, "--mask": args.mask}, {"--out": args.out})  # also checks it is writable
     seed_everything(args.seed)
     torch.set_num_threads(max(1, args.threads))
@@ -188,12 +204,9 @@ def main(args):
     elem_w_t = torch.from_numpy(elem_w.astype(np.float32)).to(device)
     M = len(obs_rows)
     gen = torch.Generator(device=device).manual_seed(args.seed)
-    # fused: one kernel over every tensor, the same update (9-16 ms -> 2-3 ms of a 71-93 ms step on one CPU
-    # thread, measurements/policy_recipe/step_overhead.txt)
+    # fused: one kernel for every tensor, the same update, faster (measurements/policy_recipe/step_overhead.txt)
     opt = torch.optim.AdamW(policy.net.parameters(), lr=args.lr, weight_decay=1e-6, fused=True)
-    # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 at the last step. (A
-    # constant rate was tried, so that one long run would give the whole learning curve; in one such
-    # run the EMA weights stopped denoising, see docs/training_budget.md.)
+    # Diffusion Policy's schedule: a linear warm-up, then a cosine decay to 0 (a constant rate failed: docs/training_budget.md)
     warm = min(args.warmup, args.steps // 10)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda n: min(1.0, (n + 1) / (warm + 1)) * 0.5 * (1 + math.cos(math.pi * min(n, args.steps) / args.steps)))

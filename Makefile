@@ -36,14 +36,23 @@ NPROC    := $(shell nproc 2>/dev/null || echo 2)
 JOBS     ?= $(NPROC)
 THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
 
-.PHONY: reproduce test venv rho-sweep learning-curve harm headroom foreign multimodal multimodal-policies figures clean FORCE
+.PHONY: reproduce test venv lock rho-sweep learning-curve harm headroom foreign multimodal multimodal-policies figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
+# make venv installs requirements.lock: every package pinned exactly, so a fresh machine rebuilds the same arrays
+# (tests/test_lock.py). To move the pins: edit requirements.txt (the direct dependencies), run `make lock`, then
+# make test (the fingerprint test says whether the default collection's arrays moved; if so, see docs/reference.md).
 venv: $(VENV)/.installed
-$(VENV)/.installed: requirements.txt
+$(VENV)/.installed: requirements.lock
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q -r requirements.lock
 	touch $@
+
+lock: requirements.txt
+	rm -rf .lock-venv && $(PYTHON) -m venv .lock-venv && .lock-venv/bin/python -m pip install -q -r requirements.txt
+	( echo "# Every package make venv installs, pinned: made by make lock from requirements.txt. Do not edit by hand."; \
+	  .lock-venv/bin/python -m pip freeze --exclude-editable | sed 's/+cpu$$//' ) > requirements.lock.tmp
+	mv requirements.lock.tmp requirements.lock && rm -rf .lock-venv
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests

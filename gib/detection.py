@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gib.io import UserError, load_detect_report
+from gib.io import UserError, beta_digest, load_detect_report
 from gib.stats import auroc as stats_auroc, demo_bootstrap
 
 
@@ -113,3 +113,19 @@ def summarize_detection(folder: Path) -> str:
             f"removed / present.\n\n"
             + "\n".join(lines) + "\n")
     return text
+
+
+def detection_report(x, args, name, scores, beta, recs, scoring_used):
+    """04's detection metrics of a mask against the labels, printed, with what made the mask (its run, its
+    beta's digest, GiB's recoveries); None (and a line saying so) where the HDF5 has no labels."""
+    if not x.has_gt:
+        print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")
+        return None
+    metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
+    if recs is not None:
+        metrics["recoveries"] = [dict(r, demo=x.names[r["demo"]], subtask=x.subtask_names[r["subtask"]]) for r in recs]
+    metrics.update(method=name, data=str(args.data), segments=str(args.segments), mask=Path(args.out).name,
+                   beta_sha256=beta_digest(beta), scoring=scoring_used or None, bed=str(args.bed),
+                   bed_pool=[p for p, _, _ in x.pool] if scoring_used and x.pool else None)
+    print_metrics(name, metrics)
+    return metrics

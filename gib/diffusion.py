@@ -506,3 +506,16 @@ def training_step_flops(policy: "DiffusionPolicy", obs, actions, elem_weight=Non
     policy.zero_grad(set_to_none=True)
     return int(counter.get_total_flops())
 
+
+def denoiser_label(cfg) -> str:
+    """'unet 32-64-128' (' k3' added for a kernel other than 5) or 'mlp 256x3', then ' v-pred' and ' min-snr'
+    for those objectives: the denoiser, its size and its objective, as the learning curve names its lines.
+    The names are fixed relative to Diffusion Policy's own choices (kernel 5, epsilon, uniform weights), not to
+    05's current defaults, so an evaluation written before a default changed keeps naming its recipe."""
+    dp = PolicyConfig(obs_dim=0, prediction="epsilon", loss_weight="uniform", kernel_size=5)
+    obj = ("" if cfg.prediction == dp.prediction else f" {cfg.prediction}-pred") + \
+        ("" if cfg.loss_weight == dp.loss_weight else f" {cfg.loss_weight}")
+    if cfg.denoiser == "unet":
+        k = "" if cfg.kernel_size == dp.kernel_size else f" k{cfg.kernel_size}"
+        return "unet " + "-".join(str(c) for c in cfg.down_dims) + k + obj
+    return f"mlp {cfg.width}x{cfg.depth}" + obj

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gib.provenance import made_with_json
+
 from gib.io import UserError, atomic_path, demo_starts
 
 LABEL_ATTRS = ("events",)          # besides every gt_* attribute: source-demo labels, not carried
@@ -59,6 +61,7 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
             data = fo.create_group("data")
             for k, v in fi["data"].attrs.items():
                 data.attrs[k] = v
+            data.attrs["made_with"] = made_with_json()   # this export's versions and lock (gib/provenance.py)
             for i, name in enumerate(names):
                 w = np.asarray(step_weight[starts[i]:ends[i]], dtype=np.float32)
                 g = fi["data"][name]

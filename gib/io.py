@@ -21,6 +21,7 @@ numbers (require_finite), so a NaN result never replaces a good artifact.
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import errno
 import json
@@ -34,6 +35,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from gib.provenance import made_with, made_with_json
 
 # The drawer task's subtasks, in order: the one definition (gib.env.DrawerEnv, 01 and the
 # HDF5's default use it; a file's own `subtask_names` attribute wins where it has one).
@@ -116,6 +119,16 @@ class UserError(Exception):
 # ----------------------------------------------------------------------------
 # command-line plumbing
 # ----------------------------------------------------------------------------
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """--help with each flag's default, except where there is none to show (None) or its help says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default is None or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
 def one_line_errors(parser):
     """argparse's own errors (an unknown choice, 'ten' for an int) as one line, like a UserError's."""
     def error(message):
@@ -453,6 +466,7 @@ def save_npz(path, nan_ok=(), **arrays) -> Path:
     except the keys in nan_ok, whose NaN marks 'no value' by the artifact's contract."""
     require_finite(arrays, f"refusing to write {path}", _refusing(path) + "; check the inputs for NaN/Inf",
                    skip=nan_ok)
+    arrays.setdefault("made_with", np.array(made_with_json()))   # the versions and lock (gib/provenance.py)
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
@@ -476,7 +490,9 @@ def load_npz(path, made_by: str, keys=(), finite=()) -> dict:
 
 
 def save_json(path, obj) -> Path:
-    """JSON, atomically; NaN/Inf (which JSON cannot hold) refuse the write."""
+    """JSON, atomically; NaN/Inf (which JSON cannot hold) refuse the write. An object gets `made_with`."""
+    if isinstance(obj, dict) and "made_with" not in obj:
+        obj = {**obj, "made_with": made_with()}
     try:
         text = json.dumps(obj, indent=2, default=_json_default, allow_nan=False) + "\n"
     except ValueError:
@@ -501,6 +517,8 @@ def save_torch(path, obj) -> Path:
 
     require_finite(obj, f"refusing to write {path}", _refusing(path) + "; the training diverged or "
                    "its inputs hold NaN/Inf")
+    if isinstance(obj, dict) and "made_with" not in obj:
+        obj = {**obj, "made_with": made_with()}
     with atomic_path(path) as tmp:
         torch.save(obj, tmp)
     return Path(path)

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gib import scoring
-from gib.io import (UserError, check_demo_names, check_paths, check_range, demo_starts, describe_keys, episode_ends,
+from gib import names, scoring
+from gib.io import (HelpFormatter, UserError, check_demo_names, check_paths, check_range, demo_starts, describe_keys, episode_ends,
                     load_demos, load_npz, lowdim_keys)
-from gib.scoring import DEFAULT_SCORING, POOL_SEEDS, RHO_RULES, SCORINGS, bed_run_path
+from gib.scoring import DEFAULT_SCORING, PAPER_RHO_RULE, POOL_SEEDS, RHO_RULES, SCORINGS, bed_run_path
 
 
 @dataclass
@@ -143,6 +143,18 @@ def check_bed_pair_of(bed_path, bed):
         check_bed_pair(bed_path, npz_id, bed_checkpoint_run_id(pt), pt)
 
 
+def print_gaussians(x: Inputs, args, gaussians):
+    """04's log of GiB's Gaussians (Eq. 5): how many w = 1 demos, and |X^j| and cond(Sigma^j) of each."""
+    print(f"GiB ({args.scoring_label}): Gaussians from the {int(x.w_binary.sum())}/{len(x.names)} demos "
+          f"with w = 1 (latent size {x.z.shape[1]})" + (f"; pooled with {len(x.pool)} more BED runs, w = 1 demos "
+          + ", ".join(str(int(wb.sum())) for _, _, wb in x.pool) if x.pool else ""))
+    for j, per_phase in enumerate(gaussians):
+        for b, g in enumerate(per_phase):
+            where = x.subtask_names[j] + (f" {b + 1}/{len(per_phase)}" if len(per_phase) > 1 else "")
+            print(f"  {where:<12} |X^j| = {g['n']:>6}  cond(Sigma^j) = {g['cond']:.3g}  "
+                  f"eigenvalues floored: {g['n_floored']} {g['note']}")
+
+
 def rho_arg(v: str):
     if v == "auto":
         return v
@@ -157,13 +169,17 @@ def build_parser(methods) -> argparse.ArgumentParser:
     --scoring robust, BED runs pooled (--bed-pool auto), rho by Otsu's rule (--rho auto)."""
     p = argparse.ArgumentParser(
         description="Stage 04: GiB subtask scores (Eq. 4-6) and the beta mask of Eq. 2, or a baseline's mask.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+        formatter_class=HelpFormatter)
     p.add_argument("--method", default="gib", choices=methods, help="which mask to make")
+    p.add_argument("--paper", action="store_true",
+                   help="the paper's GiB exactly: --scoring paper --bed-pool none (Eq. 4-6 on one BED run); rho "
+                        f"given by --rho, or by --rho auto's rule ({PAPER_RHO_RULE} for the paper's scores)")
     p.add_argument("--rho", type=rho_arg, default="auto",
                    help="number of subtasks to remove (Eq. 2), or 'auto': a label-free rule, needing no labels "
                         "and no policy (--rho-rule says which)")
     p.add_argument("--rho-rule", default=None, choices=list(RHO_RULES),
-                   help=f"--rho auto's rule (default {RHO_RULES[0]}): 'otsu' sums the upper classes of Otsu's split "
+                   help=f"--rho auto's rule (default {RHO_RULES[0]}; with --paper {PAPER_RHO_RULE}, chosen on held-out collections: "
+                        "measurements/paper_row/): 'otsu' sums the upper classes of Otsu's split "
                         "of each subtask's log scores (gib.scoring.otsu_rho; docs/rho_rule.md); 'tolerance' counts "
                         "the subtasks above a tolerance from the w = 1 demos' out-of-sample scores "
                         "(gib.scoring.label_free_rho; the expert-rich set's)")
@@ -171,40 +187,47 @@ def build_parser(methods) -> argparse.ArgumentParser:
                    help="instead of scoring: tabulate DIR/detect_<method>.json of every method (with the "
                         "recall of each error kind) into DIR/detection.md")
     p.add_argument("--data", default="data/demos.hdf5", help="demonstrations (01_collect.py)")
-    p.add_argument("--bed", default="data/bed.npz", help="BED latents z and weights w (02_bed.py)")
+    p.add_argument("--bed", default=None, help="BED latents z and weights w (02_bed.py; default: bed.npz beside --data, "
+                   "bed_<variant>.npz for data/demos_<variant>.hdf5)")
     p.add_argument("--bed-pool", nargs="+", metavar="BED", default=["auto"],
                    help="gib and --rho auto: more BED runs of the same demos, pooled with --bed "
                         "(gib.scoring.pooled_scores; NOT the paper; docs/pooling.md). 'auto': the runs 02_bed.py "
                         f"writes beside --bed by default (seeds {' '.join(map(str, POOL_SEEDS))}, e.g. "
                         f"{bed_run_path('data/bed.npz', POOL_SEEDS[0])}); 'none': --bed alone (the paper); or "
                         "paths. The other methods and the figures' latents use --bed")
-    p.add_argument("--segments", default="data/segments.npz", help="subtask bounds (03_segment.py)")
-    p.add_argument("--out", default=None, help="output mask; default data/mask_<method>.npz")
+    p.add_argument("--segments", default=None, help="subtask bounds (03_segment.py; default: segments.npz beside --data, "
+                   "as --bed)")
+    p.add_argument("--out", default=None, help="output mask (default: mask_<method>.npz beside --data, with a token for "
+                   "each setting that differs from the default, e.g. mask_gib_rho40.npz; gib.names)")
     p.add_argument("--detect-out", default=None,
                    help="detection metrics JSON; default detect_<out stem minus 'mask_'>.json beside --out")
     p.add_argument("--export", default=None, metavar="HDF5",
                    help="also write the curated data set: a robomimic-layout copy of --data holding only the kept "
                         "steps, one demo per run of kept steps, for any learner (gib/export.py; docs/own_data.md)")
-    p.add_argument("--figures", default="figures", help="folder for the gib figures ('' to skip them)")
+    p.add_argument("--figures", default="figures", help="folder for the gib figures ('' to skip them); a variant "
+                   "run's default is figures/<mask name>/")
     p.add_argument("--plot-demos", default="auto",
                    help="comma-separated demo names for <figures>/mahalanobis_<demo>.png, or 'auto': "
                         "mahalanobis_contrast.png (the clearest good-vs-bad demo) and mahalanobis_expert.png")
     p.add_argument("--cond-max", type=float, default=1e6,
                    help="gib: cap on the condition number of Sigma^j (eigenvalues floored at max/cond-max)")
-    p.add_argument("--scoring", default=DEFAULT_SCORING, choices=list(SCORINGS),
-                   help="gib: 'paper' is Eq. 4-6 exactly (one Gaussian per subtask, sample mean and "
+    p.add_argument("--scoring", default=None, choices=list(SCORINGS),
+                   help=f"gib (default {DEFAULT_SCORING}; with --paper paper): 'paper' is Eq. 4-6 exactly (one Gaussian per subtask, sample mean and "
                         "covariance, a subtask's score its mean d); 'robust' (NOT the paper; docs/scoring.md; "
                         "for data where BED must keep demos with errors, e.g. the crowd) is "
                         "--phases 4 --fit mcd --aggregate p90. The three flags below override the preset")
     p.add_argument("--phases", type=int, default=None,
-                   help="gib: Gaussians per subtask, one per equal share of its duration (1 = the paper)")
+                   help="gib: Gaussians per subtask, one per equal share of its duration (1 = the paper; default: "
+                        "the --scoring preset's, robust 4, paper 1)")
     p.add_argument("--fit", default=None, choices=["sample", "mcd"],
                    help="gib: Eq. 5's mu and Sigma as the sample mean and covariance (the paper) or "
-                        "scikit-learn's MinCovDet (robust to the bad steps among the w = 1 demos)")
+                        "scikit-learn's MinCovDet (robust to the bad steps among the w = 1 demos; default: the "
+                        "--scoring preset's, robust mcd, paper sample)")
     p.add_argument("--aggregate", default=None, choices=["mean", "p90", "sum"],
                    help="gib: a subtask's score is the mean d over its steps (the paper) or, as variants "
                         "that are NOT the paper, the 90th percentile or the sum over its steps per "
-                        "median good-subtask length (gib.scoring.aggregate_d)")
+                        "median good-subtask length (gib.scoring.aggregate_d; default: the --scoring preset's, robust "
+                        "p90, paper mean)")
     p.add_argument("--put-back", metavar="KIND", default=None,
                    help="oracle_subtask: keep the bad subtasks of this error kind (the harm study, make harm); "
                         "the mask's method becomes oracle_subtask+KIND")
@@ -234,7 +257,53 @@ def pool_paths(args) -> list:
     return list(args.bed_pool)
 
 
-def validate(args):
+def resolve_presets(args):
+    """--paper, --scoring and --rho-rule resolved: --paper is --scoring paper --bed-pool none (and the paper
+    scoring's rho rule under --rho auto); without it, the defaults are the crowd's (robust, pooled, otsu)."""
+    if args.paper and (args.scoring not in (None, "paper") or args.bed_pool not in (["auto"], ["none"])):
+        raise UserError(f"--paper is --scoring paper --bed-pool none: drop --scoring {args.scoring or ''} "
+                        f"--bed-pool {' '.join(args.bed_pool)} (or drop --paper)")
+    paper = args.paper or (args.scoring == "paper" and args.bed_pool == ["none"])
+    args.scoring = args.scoring or ("paper" if args.paper else DEFAULT_SCORING)
+    args.bed_pool = ["none"] if args.paper else args.bed_pool
+    if args.rho != "auto" and args.rho_rule is not None:
+        raise UserError(f"--rho-rule {args.rho_rule} sets rho under --rho auto; it cannot change --rho {args.rho}")
+    args.rho_rule = args.rho_rule or (PAPER_RHO_RULE if paper else RHO_RULES[0])
+    args.scoring_label = scoring.resolve_scoring(args)
+    args.paper = paper
+    return paper
+
+
+def variant(args, parser, paper: bool) -> str:
+    """This run's name tokens (gib.names): the settings that differ from the default run, with the
+    presets collapsed (--paper and --scoring paper --bed-pool none give the same name, 'paper'), and the
+    settings the chosen method never reads left out."""
+    n = argparse.Namespace(**vars(args))
+    uses_scores = args.method == "gib" or args.rho == "auto"
+    preset = SCORINGS[args.scoring]
+    n.paper = paper and uses_scores
+    n.scoring = None if paper or args.scoring == DEFAULT_SCORING or not uses_scores else args.scoring
+    n.bed_pool = ["auto"] if paper or not uses_scores else args.bed_pool
+    for key, value in preset.items():
+        if not uses_scores or getattr(args, key) == value:
+            setattr(n, key, None)
+    if not uses_scores:
+        n.cond_max, n.seed = parser.get_default("cond_max"), (args.seed if args.method in ("deminf", "s2i") else 0)
+    if args.rho != "auto" or args.rho_rule == (PAPER_RHO_RULE if paper else RHO_RULES[0]):
+        n.rho_rule = None
+    for prefix in ("lof", "deminf", "s2i"):   # a baseline's own flags, where that baseline runs
+        if args.method != prefix:
+            for dest in [a.dest for a in parser._actions if a.dest.startswith(prefix + "_")]:
+                setattr(n, dest, parser.get_default(dest))
+    if isinstance(args.bed_pool, list) and args.bed_pool not in (["auto"], ["none"]) and uses_scores:
+        n.bed_pool = ["pool" + names.safe("-".join(Path(p).stem for p in args.bed_pool))]
+    skip = ("method", "data", "bed", "segments", "out", "detect_out", "export", "figures", "plot_demos", "summarize",
+            "put_back", "keep_recoveries", "scoring_label")
+    return names.join(names.suffix_of(args.data, "demos"), names.suffix_of(args.bed, "bed"),
+                      names.suffix_of(args.segments, "segments"), *names.tokens(parser, n, skip))
+
+
+def validate(args, parser=None):
     """Every flag and every output path, before any work; returns (mask name, out, detect_out, figure paths)."""
     if args.put_back and args.method != "oracle_subtask":
         raise UserError(f"--put-back is for --method oracle_subtask (the harm study), not {args.method}")
@@ -244,18 +313,21 @@ def validate(args):
     if args.out == "" or args.detect_out == "":
         raise UserError(f"--{'out' if args.out == '' else 'detect-out'} is empty: give a file path (or leave the "
                         "flag out for its default)")
-    out = Path(args.out if args.out is not None else f"data/mask_{name}.npz")
-    stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
-    detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
+    data = Path(args.data)
+    args.bed = args.bed or str(data.parent / f"bed{names.suffix_of(data, 'demos')}.npz")
+    args.segments = args.segments or str(data.parent / f"segments{names.suffix_of(data, 'demos')}.npz")
     check_range("cond_max", args.cond_max, 1.0, lo_open=True)
     if args.rho != "auto":
         check_range("rho", args.rho, 0, what="the number of subtasks to remove")
-        if args.rho_rule is not None:
-            raise UserError(f"--rho-rule {args.rho_rule} sets rho under --rho auto; it cannot change --rho {args.rho}")
-    args.rho_rule = args.rho_rule or scoring.RHO_RULES[0]
-    args.scoring_label = scoring.resolve_scoring(args)
-    for flag in ("phases", "lof_neighbors", "deminf_steps", "deminf_chunk", "s2i_good", "s2i_steps"):
-        check_range(flag, getattr(args, flag), 1)
+    paper = resolve_presets(args)
+    for flag, hi in (("phases", 64), ("lof_neighbors", 10**4), ("deminf_steps", 10**6), ("deminf_chunk", 256),
+                     ("s2i_good", 10**4), ("s2i_steps", 10**6)):
+        check_range(flag, getattr(args, flag), 1, hi)
+    tag = variant(args, parser or build_parser(["gib"]), paper)
+    out = Path(args.out if args.out is not None else data.parent / f"mask_{names.safe(name)}{'_' * bool(tag)}{tag}.npz")
+    stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
+    detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
+    args.figures = names.figures_folder("figures", args.figures, out.stem, "mask_" + name) if args.out is None else args.figures
     # the pool only matters where GiB's scores do: the gib mask, or rho set from them
     args.bed_pool = pool_paths(args) if args.method == "gib" or args.rho == "auto" else []
     for p in args.bed_pool if Path(args.bed).is_file() else []:  # (a missing --bed is named first, by load_inputs)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gib.io import subtask_rows
+from gib.io import require_finite, subtask_rows
 
 SCORINGS = {  # --scoring: GiB's subtask scoring, as a preset of --phases, --fit and --aggregate
     "paper": dict(phases=1, fit="sample", aggregate="mean"),   # Eq. 4-6 exactly as in the paper
@@ -31,6 +31,7 @@ SCORINGS = {  # --scoring: GiB's subtask scoring, as a preset of --phases, --fit
 }
 DEFAULT_SCORING = "robust"   # the crowd's (docs/scoring.md); the expert-rich set uses "paper"
 RHO_RULES = ("otsu", "tolerance")   # --rho auto's rules; the first is the default (docs/rho_rule.md)
+PAPER_RHO_RULE = "otsu"   # --paper's rule under --rho auto (measurements/paper_row/README.md)
 POOL_SEEDS = (1, 2)   # 02_bed.py's --pool-seeds and 04_score.py's --bed-pool auto (docs/pooling.md)
 
 
@@ -286,3 +287,33 @@ def otsu_rho(scores: np.ndarray, present: np.ndarray) -> int:
     label_free_rho and four other label-free rules (docs/rho_rule.md; measurements/rho_rule/).
     """
     return int(sum(otsu_counts(scores, present)))
+
+
+# ----------------------------------------------------------------------------
+# --rho auto, as 04 runs it
+# ----------------------------------------------------------------------------
+def choose_rho(x, args, scored_fn, pooled_fn, out_of_sample_fn) -> int:
+    """04's --rho auto: args.rho_rule on GiB's scores, logged. 04 hands in its own Eq. 4-6: scored_fn() (the
+    scores of --bed), pooled_fn(with_rho) (pooled_scores over --bed-pool) and out_of_sample_fn(scored)."""
+    names = x.subtask_names
+    if args.rho_rule == "otsu":
+        S = pooled_fn(False)[0] if x.pool else scored_fn()[1]
+        require_finite(S[x.present], "GiB's scores of present subtasks (--rho-rule otsu)",
+                       f"not writing {args.out} (the previous file, if any, is left as it was); check {args.bed}")
+        counts = otsu_counts(S, x.present)
+        print(f"--rho auto --rho-rule otsu ({args.scoring_label}): rho = {sum(counts)} (the upper classes of "
+              f"Otsu's split of each subtask's log scores: " + ", ".join(f"{n} {c}" for n, c in zip(names, counts)) + ")")
+        return int(sum(counts))
+    if x.pool:  # pooled_scores' count: present subtasks above their tolerance on average
+        _, rho, tau = pooled_fn(True)
+        print(f"--rho auto ({args.scoring_label}): rho = {rho} (present subtasks whose out-of-sample score is "
+              f"above their tolerance on average over the runs; tolerances per run: "
+              + "; ".join(", ".join(f"{n} {t:.2f}" for n, t in zip(names, row)) for row in tau) + ")")
+        return rho
+    scored = scored_fn()
+    rho, tol = label_free_rho(*out_of_sample_fn(scored), x.present)
+    print(f"--rho auto ({args.scoring_label}): rho = {rho} (present subtasks whose out-of-sample score is above "
+          f"their tolerance, median + 3 MAD of the w = 1 demos' scores, own or leave-one-out: " +
+          ", ".join(f"{n} {t:.2f} ({'own' if uses_own_scores(g) else 'leave-one-out'})"
+                    for n, t, g in zip(names, tol, scored[2])) + ")")
+    return rho

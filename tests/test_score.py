@@ -8,7 +8,7 @@ from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
 from gib import scoring
 from gib.io import UserError, load_demos, save_npz
 
-MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "method", "rho", "scores", "scoring", "step_weight"]
+MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "made_with", "method", "rho", "scores", "scoring", "step_weight"]
 
 
 @pytest.fixture
@@ -329,9 +329,12 @@ def test_rho_auto_and_put_back_through_main(score, pipeline):
 def test_no_flags_is_the_crowd_default_and_summarize_needs_reports(score, pipeline, tmp_path):
     """04 with no flags builds the default GiB mask (what make reproduce builds for the crowd): robust
     scoring, the BED runs 02 writes by default pooled, rho by Otsu's rule; missing pool runs are named."""
+    from gib.score_cli import resolve_presets
+
     args = score.build_parser().parse_args([])
-    assert (args.method, args.rho, args.scoring, args.bed_pool) == ("gib", "auto", "robust", ["auto"])
-    assert args.rho_rule is None and scoring.RHO_RULES[0] == "otsu" and scoring.POOL_SEEDS == (1, 2)
+    assert (args.method, args.rho, args.paper, args.bed_pool, args.rho_rule) == ("gib", "auto", False, ["auto"], None)
+    assert resolve_presets(args) is False
+    assert (args.scoring, args.bed_pool, args.rho_rule) == ("robust", ["auto"], "otsu") and scoring.POOL_SEEDS == (1, 2)
     args = score.build_parser().parse_args(["--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]),
                                             "--segments", str(pipeline["seg"]), "--out", str(tmp_path / "m.npz")])
     with pytest.raises(UserError, match="bed_s1.npz not found: run 02_bed.py"):
@@ -380,7 +383,7 @@ def test_mcd_fit_matches_sklearn(score, pipeline):
 
 
 def test_phases_must_be_positive(score, pipeline):
-    with pytest.raises(UserError, match=r"--phases 0 must be in \[1, inf\)"):
+    with pytest.raises(UserError, match=r"--phases 0 must be in \[1, 64\]"):
         run(score, pipeline, "gib", 3, "--phases", "0")
 
 

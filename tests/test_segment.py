@@ -104,7 +104,7 @@ def test_main_writes_exact_keys_and_matches_env_on_synthetic(seg, tmp_path):
     out, fig = tmp_path / "seg.npz", tmp_path / "segments.png"
     run(seg, "--data", str(h5), "--out", str(out), "--source", "env", "--figure", str(fig))
     f = np.load(out)
-    assert sorted(f.files) == ["bounds", "demo_names", "k", "subtask_names"]
+    assert sorted(f.files) == ["bounds", "demo_names", "k", "made_with", "subtask_names"]
     N = len(demos)
     assert f["bounds"].shape == (N, 3, 2) and f["bounds"].dtype == np.int64 and int(f["k"]) == 3
     assert list(f["subtask_names"]) == ["pick", "place", "close"]

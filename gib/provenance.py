@@ -1,0 +1,77 @@
+"""What made an artifact: the package versions and the lock (issue #49), and a fingerprint of a data set's arrays.
+
+Every artifact carries `made_with` (gib.io's writers add it): a JSON object of the Python and package versions
+that wrote it and the sha256 (first 16 hex digits) of requirements.lock, the exact pins `make venv` installs.
+A table built from artifacts can then say which lock built it, and a rebuild under another lock is seen, not mixed.
+
+The fingerprint of a demonstration HDF5 hashes its arrays (every dataset under data/, in demo order, with its name,
+dtype and shape), not the file's bytes, which also hold HDF5's own metadata. tests/test_lock.py fixes the default
+collection's fingerprint under the lock.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
+
+LOCK = Path(__file__).resolve().parents[1] / "requirements.lock"
+PACKAGES = ("numpy", "torch", "mujoco", "h5py", "scikit-learn", "scipy", "matplotlib")
+
+
+def lock_digest(path=LOCK) -> str | None:
+    """sha256 of the lock file's text (first 16 hex digits); None where the file is not beside the package."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    except OSError:
+        return None
+
+
+@lru_cache(maxsize=1)
+def made_with() -> dict:
+    """{python, <package>: version, lock: digest}: the versions of this process's environment (not imported)."""
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    out["lock"] = lock_digest()
+    return out
+
+
+def made_with_json() -> str:
+    return json.dumps(made_with(), sort_keys=True)
+
+
+def lock_versions(path=LOCK) -> dict:
+    """{package: version} pinned by the lock file (lines 'name==version')."""
+    pins = {}
+    for line in Path(path).read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if "==" in line:
+            name, version = line.split("==", 1)
+            pins[name.strip().lower().replace("_", "-")] = version.strip()
+    return pins
+
+
+def array_fingerprint(path) -> str:
+    """sha256 of every dataset under data/ of a robomimic HDF5 (name, dtype, shape, bytes; demos in numeric
+    order, datasets by name), first 16 hex digits: equal arrays give equal fingerprints, whatever HDF5 wrote."""
+    import h5py
+    import numpy as np
+
+    h = hashlib.sha256()
+    with h5py.File(path, "r") as f:
+        data = f["data"]
+        demos = sorted((k for k in data.keys() if k.startswith("demo_")), key=lambda k: int(k.split("_")[1]))
+        for demo in demos:
+            items = []
+            data[demo].visititems(lambda name, obj: items.append(name) if isinstance(obj, h5py.Dataset) else None)
+            for name in sorted(items):
+                a = np.ascontiguousarray(data[demo][name][()])
+                h.update(f"{demo}/{name}|{a.dtype.str}|{a.shape}".encode())
+                h.update(a.tobytes())
+    return h.hexdigest()[:16]

@@ -1,0 +1,131 @@
+"""The output-name rule (gib/names.py, issue #49): each stage's default output follows every setting that differs
+from its default run, so a hand variant never overwrites the default's result (nor make's, which names the
+default run's files)."""
+from pathlib import Path
+
+import pytest
+
+from conftest import load_stage
+from gib import names
+
+
+@pytest.fixture
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def collect_out(*argv):
+    st = load_stage("01_collect")
+    return st.default_out(st.resolve_config(st.build_parser().parse_args(list(argv))))
+
+
+def test_collect_names():
+    assert collect_out() == "data/demos.hdf5"
+    assert collect_out("--seed", "101") == "data/demos_seed101.hdf5"
+    assert collect_out("--config", "expert-rich") == "data/demos_config-expert-rich.hdf5"
+    assert collect_out("--error-rate", "0.5") == "data/demos.hdf5"          # the crowd's own value
+    assert collect_out("--error-rate", "0.3", "--seed", "7") == "data/demos_error-rate0.3_seed7.hdf5"
+    assert collect_out("--figures", "") == "data/demos.hdf5"                  # figures never change the data
+
+
+def bed_out(*argv):
+    st = load_stage("02_bed")
+    return st.default_out(st.build_parser().parse_args(list(argv)))
+
+
+def test_bed_names():
+    assert bed_out() == "data/bed.npz"
+    assert bed_out("--m", "0.5") == "data/bed_m0.5.npz"
+    assert bed_out("--data", "data/demos_seed101.hdf5") == "data/bed_seed101.npz"
+    assert bed_out("--data", "x/demos_seed101.hdf5", "--m", "0.5", "--seed", "2") == "x/bed_seed101_seed2_m0.5.npz"
+    assert bed_out("--pool-seeds", "--verbose") == "data/bed.npz"             # neither changes bed.npz
+    assert bed_out("--data", "mine/robosuite.hdf5") == "mine/bed_robosuite.npz"
+
+
+def segments_out(*argv):
+    st = load_stage("03_segment")
+    return st.default_out(st.build_parser().parse_args(list(argv)))
+
+
+def test_segment_names():
+    assert segments_out() == "data/segments.npz"
+    assert segments_out("--source", "env") == "data/segments_source-env.npz"
+    assert segments_out("--source", "file", "--bounds", "/a/b/my bounds.csv") == \
+        "data/segments_source-file_bounds-my-bounds.npz"
+
+
+def score_out(*argv):
+    """04's validate on the flags: (out, detect_out, figures folder); nothing is read."""
+    st = load_stage("04_score")
+    args = st.build_parser().parse_args(list(argv))
+    _, out, detect, _ = st.validate(args)
+    return str(out), str(detect), args.figures
+
+
+def test_score_names(in_tmp):
+    assert score_out() == ("data/mask_gib.npz", "data/detect_gib.json", "figures")
+    assert score_out("--rho", "40") == ("data/mask_gib_rho40.npz", "data/detect_gib_rho40.json",
+                                        "figures/mask_gib_rho40")
+    assert score_out("--paper")[0] == "data/mask_gib_paper.npz"
+    assert score_out("--scoring", "paper", "--bed-pool", "none")[0] == "data/mask_gib_paper.npz"   # the same run
+    assert score_out("--paper", "--rho", "40")[0] == "data/mask_gib_paper_rho40.npz"
+    assert score_out("--scoring", "paper")[0] == "data/mask_gib_scoring-paper.npz"     # pooled: not the paper
+    assert score_out("--bed-pool", "none")[0] == "data/mask_gib_bed-pool-none.npz"
+    assert score_out("--rho-rule", "otsu", "--phases", "4", "--fit", "mcd")[0] == "data/mask_gib.npz"  # the defaults
+    assert score_out("--rho-rule", "tolerance")[0] == "data/mask_gib_rho-rule-tolerance.npz"
+    assert score_out("--phases", "2")[0] == "data/mask_gib_phases2.npz"
+    assert score_out("--method", "lof")[0] == "data/mask_lof.npz"
+    assert score_out("--method", "lof", "--rho", "75", "--lof-neighbors", "10")[0] == \
+        "data/mask_lof_rho75_lof-neighbors10.npz"
+    assert score_out("--lof-neighbors", "10")[0] == "data/mask_gib.npz"         # gib never reads it
+    assert score_out("--method", "bed", "--rho", "5", "--scoring", "paper")[0] == "data/mask_bed_rho5.npz"
+    assert score_out("--bed", "data/bed_m0.5.npz")[0] == "data/mask_gib_m0.5.npz"
+    assert score_out("--data", "x/demos_seed101.hdf5")[0] == "x/mask_gib_seed101.npz"   # bed, segments beside it
+    assert score_out("--out", "here.npz", "--rho", "3")[:2] == ("here.npz", "detect_here.json")   # --out as given
+
+
+def test_paper_conflicts_with_other_scoring(in_tmp):
+    from gib.io import UserError
+
+    with pytest.raises(UserError, match="--paper is --scoring paper --bed-pool none"):
+        score_out("--paper", "--scoring", "robust")
+
+
+def train_out(*argv):
+    st = load_stage("05_train_policy")
+    return st.default_out(st.build_parser().parse_args(list(argv)))
+
+
+def test_train_names():
+    assert train_out() == "runs/policy_gib_s0.pt"
+    assert train_out("--seed", "3", "--mask", "data/mask_bed.npz") == "runs/policy_bed_s3.pt"
+    assert train_out("--mask", "data/mask_gib_paper.npz", "--seed", "4") == "runs/policy_gib_paper_s4.pt"
+    assert train_out("--steps", "3000") == "runs/policy_gib_steps3000_s0.pt"
+    assert train_out("--threads", "2") == "runs/policy_gib_threads2_s0.pt"
+    assert train_out("--mask", "expert-rich/data/mask_gib.npz") == "expert-rich/runs/policy_gib_s0.pt"
+    assert train_out("--mask", "/tmp/x/mine.npz", "--device", "cpu") == "/tmp/x/policy_mine_s0.pt"
+
+
+def eval_out(*argv):
+    st = load_stage("06_eval")
+    return st.default_out(st.build_parser().parse_args(list(argv)))
+
+
+def test_eval_names():
+    assert eval_out("--policy", "runs/policy_gib_s0.pt") == "results/eval_gib_s0.json"
+    assert eval_out("--policy", "runs/policy_bed_s3.pt") == "results/eval_bed_s3.json"
+    assert eval_out("--policy", "runs/policy_gib_s0.pt", "--episodes", "20") == "results/eval_gib_s0_episodes20.json"
+    assert eval_out("--policy", "expert-rich/runs/policy_gib_s0.pt") == "expert-rich/results/eval_gib_s0.json"
+
+
+def test_names_are_safe_file_names():
+    """Text never becomes a path or markup: separators, '..' and mathtext are replaced; long text is cut and hashed."""
+    assert names.safe("/../../../ESCAPED") == "ESCAPED"
+    assert names.safe(r"$\frac{a}{b}$") == "frac-a-b"
+    long = names.safe("x" * 500)
+    assert len(long) == 60 and long != names.safe("x" * 499)
+    assert names.join("gib_s0", "_s0", "rho40") == "gib_s0_rho40"
+    assert names.suffix_of("data/bed_m0.5.npz", "bed") == "_m0.5" and names.suffix_of("data/bed.npz", "bed") == ""
+    assert str(names.sibling_folder("data/mask_gib.npz", "runs")) == "runs"
+    assert Path(names.figures_folder("figures", "figures", "mask_gib_rho40", "mask_gib")) == Path("figures/mask_gib_rho40")
