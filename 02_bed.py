@@ -410,9 +410,10 @@ def validate(args):
     check_range("m", args.m, 0.0, 1.0, lo_open=True, what="the expected fraction of good demos")
     for n in ("c", "h", "q", "size_weight"):
         check_range(n, getattr(args, n), 0.0)
-    for n in ("latent_dim", "epochs", "steps_per_demo", "threads"):
-        check_range(n, getattr(args, n), 1)
-    check_range("path_len", args.path_len, 2)
+    # upper bounds far above any sensible run: a typo is a one-line refusal, not a MemoryError or an endless run
+    for n, hi in (("latent_dim", 4096), ("epochs", 10**6), ("steps_per_demo", 10**5), ("threads", 1024)):
+        check_range(n, getattr(args, n), 1, hi)
+    check_range("path_len", args.path_len, 2, 10**4)
     check_range("warmup", args.warmup, 0, args.epochs - 1, what="below --epochs, or w never moves")
     check_range("lr", args.lr, 0.0, lo_open=True)
     check_range("lr_w", args.lr_w, 0.0, lo_open=True)

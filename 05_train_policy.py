@@ -170,7 +170,7 @@ def default_out(args) -> str:
 
 def main(args):
     check_args(args)
-    args.out = args.out or default_out(args)
+    args.out = default_out(args) if args.out is None else args.out
     check_paths({"--data": args.data, "--mask": args.mask}, {"--out": args.out})  # also checks it is writable
     seed_everything(args.seed)
     torch.set_num_threads(max(1, args.threads))

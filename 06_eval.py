@@ -250,10 +250,10 @@ def evaluate(args):
     if args.out and Path(args.out).suffix != ".json":
         raise UserError(f"--out {args.out}: an evaluation is a .json file (a figure's path goes with --summarize, "
                         "--rho-sweep or --learning-curve)")
-    if args.episodes < 1:
-        raise UserError(f"--episodes {args.episodes} must be at least 1")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise UserError(f"--max-steps {args.max_steps} must be at least 1 (or left out for the checkpoint's limit)")
+    if not 1 <= args.episodes <= 10**5:
+        raise UserError(f"--episodes {args.episodes} must be in [1, 100000]")
+    if args.max_steps is not None and not 1 <= args.max_steps <= 10**5:
+        raise UserError(f"--max-steps {args.max_steps} must be in [1, 100000] (or left out for the checkpoint's limit)")
     if args.ddim_steps is not None and not 1 <= args.ddim_steps <= 100:
         raise UserError(f"--ddim-steps {args.ddim_steps} must lie in 1..100 (the DDPM noising steps)")
     if args.threads < 1:

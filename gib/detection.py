@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from gib.io import UserError, beta_digest, load_detect_report
+from gib.provenance import lock_line
 from gib.stats import auroc as stats_auroc, demo_bootstrap
 
 
@@ -111,7 +112,7 @@ def summarize_detection(folder: Path) -> str:
             f"the demos, the scores and rho fixed: neither BED's seed nor another collection is in it, and a "
             f"rate of 0 or 1 gets a zero-width interval). Error-kind columns: bad subtasks of that kind "
             f"removed / present.\n\n"
-            + "\n".join(lines) + "\n")
+            + "\n".join(lines) + "\n\n" + lock_line([r.get("made_with") for r in runs.values()]) + "\n")
     return text
 
 

@@ -25,6 +25,8 @@ def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
+    # text from files (method, subtask and operator names) is data, never markup: '$' is drawn as '$'
+    matplotlib.rcParams["text.parse_math"] = False
     import matplotlib.pyplot as plt
 
     return plt
@@ -648,11 +650,11 @@ def plot_rho_sweep(rhos, full, sub, names, out, marks=None):
     ax.axvline(best, color="gray", ls=":", lw=1)
     # at most three marks (06 passes two); colours the subtask lines (C0-C2) and the full task do not use
     for (label, x), c in zip((marks or {}).items(), ("#9467bd", "#8c564b", "#7f7f7f")):
-        ax.axvline(x, color=c, ls="-.", lw=1.2, label=rf"{label}: $\rho$={x}")
-    ax.set_xlabel(r"$\rho$ (subtasks removed by GiB)")
+        ax.axvline(x, color=c, ls="-.", lw=1.2, label=f"{label}: ρ={x}")
+    ax.set_xlabel("ρ (subtasks removed by GiB)")
     ax.set_ylabel("success rate")
     nseeds = sorted({len(a) for a in full})
-    ax.set_title(rf"GiB: success against $\rho$ (best $\rho$={best}; {'/'.join(map(str, nseeds))} seed(s) per point)")
+    ax.set_title(f"GiB: success against ρ (best ρ={best}; {'/'.join(map(str, nseeds))} seed(s) per point)")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

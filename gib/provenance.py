@@ -75,3 +75,14 @@ def array_fingerprint(path) -> str:
                 h.update(f"{demo}/{name}|{a.dtype.str}|{a.shape}".encode())
                 h.update(a.tobytes())
     return h.hexdigest()[:16]
+
+
+def lock_line(made: list) -> str:
+    """One sentence for a report: which lock made its inputs (`made_with` of each, None where absent)."""
+    locks = sorted({str(m.get("lock")) for m in made if isinstance(m, dict) and m.get("lock")})
+    missing = sum(1 for m in made if not (isinstance(m, dict) and m.get("lock")))
+    if not locks:
+        return "Its inputs record no lock (made before requirements.lock, or outside this repository)."
+    return (f"Its inputs were made under requirements.lock {', '.join(f'`{x}`' for x in locks)}"
+            + (f"; {missing} of {len(made)} record none" if missing else "")
+            + (": more than one build, mixed" if len(locks) > 1 else "") + ".")

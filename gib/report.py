@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
+from gib.provenance import lock_line
 from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, is_number, load_detect_report, read_json,
                     require_file)
 
@@ -222,12 +223,12 @@ def summarize(args):
             "episodes; an interval that holds 0 ranks neither method above the other."
             + (" Last column: the bad subtasks of that kind that GiB, LOF and DemInf remove at their rho "
                f"({args.detect}/detect_<method>.json)." if extra else "")
-            + "\n\n" + table_markdown(agg, names, ref, extra))
-    with atomic_path(table_path) as tmp:
-        tmp.write_text(text)
+            + "\n\n" + table_markdown(agg, names, ref, extra) + "\n" + lock_line([r.get("made_with") for r in rows]) + "\n")
     labels = {m: method_label(m) + (f"\n(GiB / LOF / DemInf remove {extra[m]})" if extra.get(m) else "")
               for m in agg}   # the harm study: what each detector removes of the kind put back
-    plot_success(agg, names, args.figure, eps, labels, paired_difference, ref)
+    plot_success(agg, names, args.figure, eps, labels, paired_difference, ref)   # first: a failed plot writes nothing
+    with atomic_path(table_path) as tmp:
+        tmp.write_text(text)
     print(text, end="")
     print(f"wrote {table_path} and {args.figure}")
 

@@ -37,6 +37,7 @@ POOL_SEEDS = (1, 2)   # 02_bed.py's --pool-seeds and 04_score.py's --bed-pool au
 
 def resolve_scoring(args):
     """Fill --phases, --fit and --aggregate from the --scoring preset where not given; return its label."""
+    args.scoring = args.scoring or DEFAULT_SCORING
     for key, value in SCORINGS[args.scoring].items():
         if getattr(args, key) is None:
             setattr(args, key, value)

@@ -26,7 +26,7 @@ V = ROOT / "measurements/crowd_default/v_recipe"
 PAPER = ROOT / "measurements/paper_row"
 ROWS = [  # (key, label, folder of its evaluations, file stem)
     ("gib", "**GiB** (the default)", V / "evals", "gib"),
-    ("paper", "GiB, the paper's scoring (`--paper`: Eq. 4–6 on one BED run)", PAPER / "evals", "gib_paper"),
+    ("paper", "the paper's GiB (`--paper`)", PAPER / "evals", "gib_paper"),
     ("oracle_subtask", "ground-truth subtask mask (`oracle_subtask`, from the labels)", V / "evals", "oracle_subtask"),
     ("bed", "BED (whole demos with w = 0)", V / "evals", "bed"),
     ("oracle", "Oracle (\"Only Good\": the {n_free} error-free demos)", V / "evals", "oracle"),
@@ -35,7 +35,7 @@ ROWS = [  # (key, label, folder of its evaluations, file stem)
     ("deminf", "DemInf (whole demos, same ρ)", V / "evals", "deminf"),
     ("s2i", "S2I (same ρ, 3 good demos by label)", V / "evals", "s2i"),
 ]
-DETECT = [("gib", "GiB", V / "detect/detect_gib.json"), ("paper", "GiB, the paper's scoring", PAPER / "detect_gib_paper.json"),
+DETECT = [("gib", "GiB", V / "detect/detect_gib.json"), ("paper", "the paper's GiB", PAPER / "detect_gib_paper.json"),
           ("lof", "LOF", V / "detect/detect_lof.json"), ("deminf", "DemInf", V / "detect/detect_deminf.json"),
           ("s2i", "S2I", V / "detect/detect_s2i.json"), ("bed", "BED", V / "detect/detect_bed.json")]
 KIND_NAMES = {"dropped": "drop", "missed_grasp": "missed grasp", "placed_outside": "place outside",
@@ -86,14 +86,13 @@ def glance() -> str:
     p = table["paper"]
     d = diff(table["gib"], p) if p else None
     verdict = ("" if d is None else "above 0" if d[1] > 0 else "below 0" if d[2] < 0 else "holding 0")
-    buy = ("" if d is None else f"\nWhat the project's three additions (robust scoring, three pooled BED runs; ρ by the "
-           f"same Otsu rule on their scores) buy in success: GiB − the paper's scoring "
-           f"{fmt_diff(d)}, its interval {verdict}"
+    buy = ("" if d is None else f"\nWhat the project's additions buy: GiB − the paper's GiB {fmt_diff(d)}, its "
+           f"interval {verdict}"
            + ("" if len(p) == n_seeds else f" ({len(p)} of {n_seeds} seeds so far)") + ".\n")
-    return (f"Policies of 05's default recipe (11 TFLOP each) on collection 0 (ρ {det['rho']}), {n_seeds} training "
-            f"seeds, 100 paired episodes each ([table](measurements/crowd_default/v_recipe/table.md); the paper's "
-            f"scoring, ρ {paper['rho']} by the same label-free rule: [paper row](measurements/paper_row/); all rows "
-            f"and the earlier recipe: [crowd default](docs/crowd_default.md)):\n\n" + "\n".join(lines) + "\n" + buy)
+    return (f"Policies of 05's default recipe (11 TFLOP each) on collection 0 (ρ {det['rho']}; the paper's GiB: ρ "
+            f"{paper['rho']}, [paper row](measurements/paper_row/)), {n_seeds} training seeds, 100 paired episodes each "
+            f"([table](measurements/crowd_default/v_recipe/table.md); more: [crowd default](docs/crowd_default.md)):\n\n"
+            + "\n".join(lines) + "\n" + buy)
 
 
 def error_free_demos() -> int:

@@ -129,3 +129,19 @@ def test_names_are_safe_file_names():
     assert names.suffix_of("data/bed_m0.5.npz", "bed") == "_m0.5" and names.suffix_of("data/bed.npz", "bed") == ""
     assert str(names.sibling_folder("data/mask_gib.npz", "runs")) == "runs"
     assert Path(names.figures_folder("figures", "figures", "mask_gib_rho40", "mask_gib")) == Path("figures/mask_gib_rho40")
+
+
+def test_labels_from_files_are_drawn_not_parsed_as_mathtext(tmp_path):
+    """A method name with '$' (from an evaluation JSON) is drawn as text, not parsed as mathtext (issue #50)."""
+    import argparse
+    import json
+
+    from gib import report
+
+    d = tmp_path / "results"
+    d.mkdir()
+    r = dict(subtask_success=[1.0, 0.5, 0.5], full_task_success=0.5, episodes=2, seed=0, mask_method=r"$\frac{$",
+             episode_full_task=[1, 0], subtask_names=["pick", "pl$ce", "close"])
+    (d / "eval_x_s0.json").write_text(json.dumps(r))
+    report.summarize(argparse.Namespace(summarize=str(d), figure=str(tmp_path / "s.png"), reference="gib", detect=None))
+    assert "$\\frac{$" in (d / "table.md").read_text() and (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"

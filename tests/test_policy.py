@@ -1,5 +1,6 @@
 """Stages 05 and 06: Eq. (2) sample weighting, checkpoint, batched rollouts, summary table, rho sweep."""
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -232,6 +233,23 @@ def test_train_then_evaluate_round_trip(stage, tmp_path):
     assert r["eval_seeds"][0] not in used and r["eval_seeds"][0] >= 10_000
     assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
+    # a checkpoint's mask_method is data, never a path (issue #50): 06's default --out follows the policy's file name
+    import torch
+
+    ck = torch.load(tmp_path / "p.pt", weights_only=True)
+    ck["meta"]["mask_method"] = "/../../../ESCAPED"
+    (tmp_path / "w" / "runs").mkdir(parents=True)
+    torch.save(ck, tmp_path / "w" / "runs" / "policy_x_s3.pt")
+    cwd = os.getcwd()
+    try:
+        os.chdir(tmp_path / "w")
+        ev.main(ev.build_parser().parse_args(["--policy", "runs/policy_x_s3.pt", "--episodes", "1", "--max-steps", "4",
+                                              "--ddim-steps", "2"]))
+    finally:
+        os.chdir(cwd)
+    assert json.loads((tmp_path / "w/results/eval_x_s3_episodes1_max-steps4_ddim-steps2.json").read_text())["episodes"] == 1
+    assert not [f for f in tmp_path.parent.rglob("*ESCAPED*")] and not Path("/ESCAPED_s3.json").exists()
+
 
 def test_episode_outcome_does_not_depend_on_the_number_of_episodes(stage, tmp_path):
     """Episode i starts from the same state, draws the same sampler noise and so ends in the same state,
@@ -291,7 +309,9 @@ def test_summary_table_format(stage, tmp_path):
     assert lines[header] == ("| Method | Pick | Place | Close | Full task | Full task per seed | GiB − method (95% CI) "
                              "| Seeds | Episodes/seed |")
     assert lines[header + 1] == "|---|---|---|---|---|---|---|---|---|"
-    rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")] for r in lines[header + 2:]}
+    body = lines[header + 2:lines.index("", header)]
+    assert "requirements.lock" in lines[-1]    # the table says which lock made its inputs (none here)
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.strip("|").split("|")] for r in body}
     assert list(rows) == ["All data", "BED masked (m 0.5)", "LOF masked", "GiB masked"]  # paper order
     vals = np.array([s + [f] for s, f in gib])
     g = rows["GiB masked"]
@@ -434,10 +454,12 @@ def test_rho_sweep_figure(stage, tmp_path, capsys):
 def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys, monkeypatch):
     """--detect: GiB's default rho and the number of bad subtasks from detect_gib.json, and each
     rho's precision / recall from detect_gib_rho<r>.json, read back as written."""
+    from gib import report
+
     ev = stage("06_eval")
     drawn = {}
-    real_plot = ev.plot_rho_sweep
-    monkeypatch.setattr(ev, "plot_rho_sweep", lambda *a: (drawn.update(marks=a[5]), real_plot(*a)))
+    real_plot = report.plot_rho_sweep
+    monkeypatch.setattr(report, "plot_rho_sweep", lambda *a: (drawn.update(marks=a[5]), real_plot(*a)))
     d, det = tmp_path / "rho", tmp_path / "data"
     det.mkdir()
     for rho, full in ((0, 0.3), (30, 0.6), (90, 0.9)):
@@ -464,9 +486,10 @@ def test_rho_sweep_marks_default_rho_and_detection(stage, tmp_path, capsys, monk
 
 def test_method_sort_key_orders_variants_numerically(stage):
     """Table order: METHOD_ORDER first, a variant right after its method, numbers inside names by value."""
-    ev = stage("06_eval")
+    from gib.report import method_sort_key
+
     names = ["gib@rho 120", "lof", "gib@rho 30", "gib", "all", "gib@rho 53", "oracle_subtask+dropped"]
-    got = sorted(names, key=ev.method_sort_key)
+    got = sorted(names, key=method_sort_key)
     assert got.index("all") < got.index("lof") < got.index("gib")
     assert [n for n in got if n.startswith("gib@")] == ["gib@rho 30", "gib@rho 53", "gib@rho 120"]
     assert got.index("gib") < got.index("gib@rho 30")

@@ -216,7 +216,7 @@ CLASS_CASES = [
      "is not an evaluation of 06_eval.py"),
     # 4. flags out of range
     ("4-04-lof-neighbors-0", "04_score.py", nothing, [*SCORE, "--method", "lof", "--rho", "2", "--out", "mask.npz",
-                                                      "--lof-neighbors", "0"], "--lof-neighbors 0 must be in [1, inf)"),
+                                                      "--lof-neighbors", "0"], "--lof-neighbors 0 must be in [1, 10000]"),
     ("4-05-batch-size-0", "05_train_policy.py", nothing, [*TRAIN, "--out", "policy.pt", "--batch-size", "0"],
      "--batch-size 0 must be in [1, "),
     ("4-06-max-steps-minus-10", "06_eval.py", nothing, ["--policy", "policy.pt", "--max-steps", "-10",

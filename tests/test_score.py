@@ -1,5 +1,7 @@
 """Stage 04: GiB's Eq. 4-6 and Eq. 2, the baselines' masks, 04's main and flags (gib/scoring.py: test_scoring.py,
 gib/detection.py: test_detection.py)."""
+import json
+
 import numpy as np
 import pytest
 from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
@@ -82,6 +84,23 @@ def run(score, p, method="gib", rho=3, *extra):
             "--segments", str(p["seg"]), "--out", str(out), "--figures", "", "--deminf-steps", "40", *paper, *extra]
     res = score.main(score.build_parser().parse_args(args))
     return res, dict(np.load(out))
+
+
+@pytest.mark.parametrize("rho", ["3", "auto"])
+def test_paper_flag_is_the_explicit_paper_flags_bit_for_bit(score, pipeline, rho):
+    """04 --paper (issue #49) is --scoring paper --bed-pool none: the same mask, array for array, the same report."""
+    out = {}
+    for name, flags in (("paper", ["--paper"]), ("explicit", ["--scoring", "paper", "--bed-pool", "none"])):
+        out[name] = pipeline["tmp"] / f"mask_{name}.npz"
+        score.main(score.build_parser().parse_args(
+            ["--rho", rho, "--data", str(pipeline["h5"]), "--bed", str(pipeline["bed"]), "--segments", str(pipeline["seg"]),
+             "--out", str(out[name]), "--figures", "", *flags]))
+    a, b = np.load(out["paper"]), np.load(out["explicit"])
+    assert a.files == b.files and str(a["scoring"]).startswith("paper: phases 1, fit sample, aggregate mean")
+    for key in a.files:
+        assert a[key].dtype == b[key].dtype and a[key].tobytes() == b[key].tobytes(), key
+    ra, rb = (json.loads((pipeline["tmp"] / f"detect_{n}.json").read_text()) for n in ("paper", "explicit"))
+    assert {k: v for k, v in ra.items() if k != "mask"} == {k: v for k, v in rb.items() if k != "mask"}
 
 
 # ---------------------------------------------------------------- Eq. 5 and 6
