@@ -356,9 +356,10 @@ def main(args):
               f" removed subtasks" + (" (their tails kept)" if args.keep_recoveries else ""))
 
     if args.export:
-        from gib.export import check_exports_something
+        from gib.export import check_export_source, check_exports_something
 
         check_exports_something(step_weight, args.export, args.data)
+        check_export_source(args.data, x.names, x.ends)   # every item it copies, before the mask is written
     print(f"{args.method}: removed {int((x.present & (beta == 0)).sum())} of {n_present} present subtasks "
           f"(rho = {args.rho}); {int(step_weight.sum())}/{len(step_weight)} steps kept")
     # labels measure the mask; they never make it (None without labels)

@@ -91,6 +91,37 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
     return dict(demos=sum(len(v) for v in new_of.values()), from_demos=len(new_of), steps=n_steps)
 
 
+def check_export_source(src, names, ends):
+    """Before 04 writes anything: every item the export will copy from src is a real group or dataset (no soft or
+    external link), of numbers or strings, float values finite, a demo's own beta (T,) in [0, 1]; a one-line
+    UserError naming the item otherwise (issue #50: the export used to write the mask first and crash, or copy
+    NaN, last)."""
+    import h5py
+
+    fix = f"repair {src} (or export from a file without it); nothing was written"
+    T_of = dict(zip(names, np.diff(np.concatenate([[0], np.asarray(ends)]))))
+
+    def walk(group, where, T):
+        for key in group.keys():
+            link = group.get(key, getlink=True)
+            if isinstance(link, (h5py.SoftLink, h5py.ExternalLink)):
+                raise UserError(f"--export: {src}: {where}/{key} is a {type(link).__name__}, not data: {fix}")
+            item = group[key]
+            if isinstance(item, h5py.Group):
+                walk(item, f"{where}/{key}", T)
+            elif item.dtype.kind not in "iufbSUO":
+                raise UserError(f"--export: {src}: {where}/{key} holds {item.dtype} values: {fix}")
+            elif item.dtype.kind == "f" and not np.isfinite(item[()]).all():
+                raise UserError(f"--export: {src}: {where}/{key} holds NaN/Inf: {fix}")
+            elif key == "beta" and where.count("/") == 1 and not (
+                    item.shape == (T,) and item.dtype.kind in "iuf" and np.all((item[()] >= 0) & (item[()] <= 1))):
+                raise UserError(f"--export: {src}: {where}/beta must be ({T},) step weights in [0, 1]: {fix}")
+
+    with h5py.File(src, "r") as f:
+        for name in names:
+            walk(f["data"][name], f"data/{name}", int(T_of[name]))
+
+
 def check_exports_something(step_weight, dst, src):
     """Before 04 writes anything: a mask that keeps no step exports nothing (one line, nothing written)."""
     if not (np.asarray(step_weight) > 0).any():

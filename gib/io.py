@@ -81,6 +81,12 @@ def load_detect_report(path, method: str, need=()) -> dict:
     for key in ("rho", "n_removed", "n_labelled", "n_bad"):
         if key in r and not (isinstance(r[key], int) and not isinstance(r[key], bool) and r[key] >= 0):
             raise UserError(f"{path}: {key} is {r[key]!r}, not a count: {fix}")
+    for key in ("auroc_ci", "precision_at_rho_ci", "recall_at_rho_ci"):   # [low, high] rates, or null
+        v = r.get(key)
+        if v is not None and not (isinstance(v, list) and len(v) == 2 and all(is_number(x) and 0 <= x <= 1 for x in v)):
+            raise UserError(f"{path}: {key} is {str(v)[:40]!r}, not a [low, high] pair of rates or null: {fix}")
+    if r.get("scoring") is not None and not isinstance(r["scoring"], str):
+        raise UserError(f"{path}: scoring is {str(r['scoring'])[:40]!r}, not a string or null: {fix}")
     mask_path = path.parent / r.get("mask", f"mask_{method}.npz")
     if "beta_sha256" in r and mask_path.is_file():
         try:
@@ -98,8 +104,12 @@ def _refuse_constant(name):
 
 
 def read_json(path):
-    """json.loads of a file, refusing NaN and Infinity (which Python's json accepts by default)."""
-    return json.loads(Path(path).read_text(), parse_constant=_refuse_constant)
+    """json.loads of a file, refusing NaN and Infinity (which Python's json accepts by default) and a nesting too
+    deep for the parser (a ValueError, not a RecursionError)."""
+    try:
+        return json.loads(Path(path).read_text(), parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ValueError("nested too deep to be one of this project's JSON files") from None
 
 
 def is_number(v) -> bool:

@@ -250,6 +250,9 @@ def learning_curve(args):
     for r in rows:
         if r.get("train_steps", -1) < 1 or r.get("episode_full_task") is None:
             raise UserError(f"{r['_file']} has no train_steps or episode_full_task: re-evaluate it with this 06_eval.py")
+        if not isinstance(r.get("denoiser"), str):
+            raise UserError(f"{r['_file']}: denoiser is {str(r.get('denoiser'))[:40]!r}, not the label 06_eval.py "
+                            "writes (e.g. 'unet 32-64-128 v-pred'): re-evaluate it with this 06_eval.py")
         by.setdefault((r["denoiser"], r["mask_method"]), {}).setdefault(r["train_steps"], []).append(r)
     curves = {}
     for key, per_budget in sorted(by.items()):

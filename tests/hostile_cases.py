@@ -227,6 +227,44 @@ def detect_list(ws):
     (ws / "det" / "detect_lof.json").write_text("[1, 2]")
 
 
+def detect_field(**kv):
+    """det/detect_gib.json with fields replaced (None removes a field)."""
+    def spoil(ws):
+        f = ws / "det" / "detect_gib.json"
+        r = json.loads(f.read_text())
+        r.update(kv)
+        f.write_text(json.dumps({k: v for k, v in r.items() if v is not None}))
+    return spoil
+
+
+def export_nan_states(ws):
+    def fn(f):
+        g = f["data/demo_1"]
+        s = (g["states"][()] if "states" in g else g["actions"][()]).astype(np.float64)
+        s[3, 0] = np.nan
+        if "states" in g:
+            del g["states"]
+        g.create_dataset("states", data=s)
+    h5(ws, fn)
+
+
+def export_soft_link(ws):
+    h5(ws, lambda f: f["data/demo_2"].__setitem__("extra", h5py.SoftLink("/nowhere")))
+
+
+def export_beta_nan(ws):
+    def fn(f):
+        b = np.ones(len(f["data/demo_0/actions"]), np.float32)
+        b[0] = np.nan
+        f.create_dataset("data/demo_0/beta", data=b)
+    h5(ws, fn)
+
+
+def deep_json(path):
+    """A JSON list nested 100,000 deep (a RecursionError for a bare json.loads)."""
+    return lambda ws: (ws / path).write_text("[" * 100_000 + "]" * 100_000)
+
+
 def cfg(**kv):
     return lambda ws: policy(ws, lambda ck: ck["config"].update(kv))
 
@@ -483,6 +521,23 @@ CASES = [
      "--paper is --scoring paper --bed-pool none"),
     ("n-06-episodes-huge", "new", "06_eval.py", nothing, [*EVD[:-4], "--episodes", "10000000", "--out", "e.json"],
      "--episodes 10000000 must be in [1, 100000]"),
+    # (issue #50's class "reports trust their JSON")
+    ("n-04-summarize-ci-string", "new", "04_score.py", detect_field(auroc_ci="xy"), ["--summarize", "det"],
+     "auroc_ci is 'xy', not a [low, high] pair"),
+    ("n-04-summarize-scoring-number", "new", "04_score.py", detect_field(scoring=5), ["--summarize", "det"],
+     "scoring is '5', not a string or null"),
+    ("n-04-summarize-deep-json", "new", "04_score.py", deep_json("det/detect_gib.json"), ["--summarize", "det"],
+     "nested too deep"),
+    ("n-06-summarize-deep-json", "new", "06_eval.py", deep_json("results/eval_all_s0.json"), SUM,
+     "is not an evaluation of 06_eval.py"),
+    ("n-06-lc-denoiser-list", "new", "06_eval.py", lambda ws: lc_dir(ws, denoiser=["unet"]),
+     ["--learning-curve", "lc", "--out", "lc.png"], "denoiser is \"['unet']\", not the label"),
+    # (issue #50's class "the export writes first and checks last": now it checks, then writes the mask)
+    ("n-04-export-nan-states", "new", "04_score.py", export_nan_states, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
+     "data/demo_1/states holds NaN/Inf"),
+    ("n-04-export-soft-link", "new", "04_score.py", export_soft_link, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
+     "data/demo_2/extra is a SoftLink, not data"),
+    ("n-04-export-beta-nan", "new", "04_score.py", export_beta_nan, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta holds NaN/Inf"),
     ("n-06-pred-horizon-0", "new", "06_eval.py", cfg(pred_horizon=0), EV, "config.pred_horizon is 0"),
     ("n-06-down-dims-string", "new", "06_eval.py", cfg(down_dims="abc"), EV, "config.down_dims is 'abc'"),
     ("n-06-action-horizon-99", "new", "06_eval.py", cfg(action_horizon=99), EV, "config.action_horizon is 99"),
