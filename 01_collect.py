@@ -251,13 +251,9 @@ CONFIGS = {
     # the paper's D12 counts: 40 expert + 30 lay demos from one pool of lay users, every lay demo
     # with >= 1 bad subtask (the Mug-like case: the expert demos alone are plenty)
     "expert-rich": dict(n_expert=40, n_lay=30, lay_users=0, error_rate=None, give_up=None),
-    # the paper's study: five lay users with their own habits and error propensity; good data is
-    # scarce and errors arise among ordinary demos. Chosen by the headroom study (docs/headroom.md;
-    # held-out collection 101, GiB not trained): of the compositions measured, the only one
-    # where the ground-truth subtask mask beats max(Oracle, BED) by >= 0.15 with All data below the
-    # Oracle. Deviation: no expert demos, and a lay user who drops the broccoli, places it outside
-    # or closes the drawer part way gives up (--give-up 1): with recoveries (the generator's
-    # original chances) errors barely hurt the policy and no composition had room.
+    # the paper's study: five lay users with their own habits and error propensity, good data scarce.
+    # Deviation: no expert demos, and a user gives up after an unrecovered drop, place outside or partial
+    # close (--give-up 1): the only composition that left room for subtask curation (docs/headroom.md).
     "crowd": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0),
     # issue #32: the crowd, each demo in one of two grasp modes (balanced, and 3:1)
     "multimodal": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0, mode_b_share=0.5),
@@ -339,8 +335,10 @@ def default_out(args) -> str:
     """data/demos[_config-<name>][_<token>...].hdf5: each flag that differs from its --config's value (gib.names)."""
     reference = build_parser().parse_args(["--config", args.config])
     resolve_config(reference)
-    tag = names.join(f"config-{args.config}" if args.config != "crowd" else "",
-                     *names.tokens(build_parser(), args, COLLECT_SKIP, reference))
+    n = argparse.Namespace(**vars(args))
+    n.image_size = n.image_size if args.obs == "image" else reference.image_size   # read only with --obs image
+    tag = names.join([], [f"config-{args.config}" if args.config != "crowd" else "",
+                          *names.tokens(build_parser(), n, COLLECT_SKIP, reference)])
     return f"data/demos{'_' * bool(tag)}{tag}.hdf5"
 
 

@@ -324,9 +324,13 @@ def demo_groups(data):
 def report(data, w, w_binary, log=print, verbose=False):
     """Log a summary of the final w (every demo's with verbose); measure w_binary = 0 against the demos that have
     a bad subtask (labels: measuring only)."""
-    rejected_names = [data["names"][i] for i in np.flatnonzero(w_binary == 0)]
-    log(f"final w: {int((w_binary == 1).sum())} of {len(w)} demos kept (w_binary 1), {len(rejected_names)} rejected, "
-        f"{int(((w > 0.01) & (w < 0.99)).sum())} with 0.01 < w < 0.99; rejected: {' '.join(rejected_names) or 'none'}")
+    from collections import Counter
+
+    ops = [str(o) for o in data["operator"]]
+    kept, rej = Counter(o for o, b in zip(ops, w_binary) if b == 1), Counter(o for o, b in zip(ops, w_binary) if b == 0)
+    log(f"final w: {int((w_binary == 1).sum())} of {len(w)} demos kept (w_binary 1), {int((w_binary == 0).sum())} "
+        f"rejected, {int(((w > 0.01) & (w < 0.99)).sum())} with 0.01 < w < 0.99; kept / rejected by operator: "
+        + ", ".join(f"{o} {kept[o]}/{rej[o]}" for o in sorted(set(ops))) + " (--verbose: every demo's w)")
     if verbose:
         log("final w, sorted (name, operator, w, ground-truth errors):")
         for i in np.argsort(w, kind="stable"):
@@ -374,10 +378,7 @@ def build_parser():
     g.add_argument("--q", type=float, default=1.0, help="weight of the path-consistency term")
     g.add_argument("--size-weight", type=float, default=1.0,
                    help="the paper's k: strength of the size prior (m*N - sum w)^2")
-    # Deviation: the paper sets m by hand. The default data set (the crowd: few error-free demos) uses
-    # 0.3, chosen on held-out crowd collections by GiB's mean F1 at the label-free rho, never from the
-    # labels of the data scored (docs/bed_m.md); the expert-rich set uses 0.5, "no idea" (its true
-    # share is 40/70).
+    # Deviation: the paper sets m by hand; the crowd's 0.3 was chosen on held-out collections (docs/bed_m.md).
     g.add_argument("--m", type=float, default=0.3,
                    help="expected FRACTION of good demos, in (0, 1]; 0.3 for the crowd, 0.5 without knowledge of the data")
     g.add_argument("--latent-dim", type=int, default=32, help="the paper's d: latent dimension of z")
@@ -470,7 +471,7 @@ BED_SKIP = ("data", "out", "figures", "pool_seeds", "verbose")   # flags that do
 def default_out(args) -> str:
     """bed<data variant>[_<token>...].npz beside --data (gib.names): data/demos.hdf5 -> data/bed.npz,
     --m 0.5 -> data/bed_m0.5.npz, data/demos_seed101.hdf5 -> data/bed_seed101.npz."""
-    tag = names.join(names.suffix_of(args.data, "demos"), *names.tokens(build_parser(), args, BED_SKIP))
+    tag = names.join([names.suffix_of(args.data, "demos")], names.tokens(build_parser(), args, BED_SKIP))
     return str(Path(args.data).parent / f"bed{'_' * bool(tag)}{tag}.npz")
 
 

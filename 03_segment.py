@@ -296,9 +296,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def default_out(args) -> str:
     """segments<data variant>[_<token>...].npz beside --data (gib.names); --bounds names its CSV's stem."""
+    p = build_parser()
     n = argparse.Namespace(**vars(args))
-    n.bounds = Path(args.bounds).stem if args.bounds else None
-    tag = names.join(names.suffix_of(args.data, "demos"), *names.tokens(build_parser(), n, ("data", "out", "figure")))
+    n.bounds = f"{names.safe(Path(args.bounds).stem)}-{names.path_hash(args.bounds)}" if args.bounds else None
+    if args.source != "heuristic":   # the heuristic's own flags, read only by it
+        for dest in ("lift", "open_frac", "empty_width", "place_rule", "close_rule"):
+            setattr(n, dest, p.get_default(dest))
+    tag = names.join([names.suffix_of(args.data, "demos")], names.tokens(p, n, ("data", "out", "figure")))
     return str(Path(args.data).parent / f"segments{'_' * bool(tag)}{tag}.npz")
 
 

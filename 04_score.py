@@ -315,9 +315,9 @@ def main(args):
     name, out, detect_out, figs = validate(args)
     args.out = out
     uses_scores = args.method == "gib" or args.rho == "auto"
-    print(f"04_score.py {name}: " + ("" if not uses_scores else "the paper's scoring, Eq. 4-6 on one BED run" if
-          args.paper else "the project's scoring (robust, pooled BED runs; NOT the paper, gib/scoring.py)")
-          + f"{', ' if uses_scores else ''}rho {args.rho if args.rho != 'auto' else 'auto, ' + args.rho_rule + ' rule'} -> {out}")
+    print(f"04_score.py {name}: " + ("" if not uses_scores else ("the paper's GiB, " if args.paper else "NOT the paper: ")
+          + f"scoring {args.scoring_label}, {1 + len(args.bed_pool)} BED run{'s' * bool(args.bed_pool)}, ")
+          + f"rho {args.rho if args.rho != 'auto' else 'auto (' + args.rho_rule + ' rule)'} -> {out}")
     seed_everything(args.seed)
 
     x = load_inputs(args)
@@ -371,7 +371,7 @@ def main(args):
 
     save_npz(out, nan_ok=("scores", "d"), demo_names=np.array(x.names, dtype=str), scores=scores, beta=beta,
              step_weight=step_weight, episode_ends=x.ends, d=d.astype(np.float32), rho=np.int64(args.rho),
-             method=np.array(name), scoring=np.array(scoring_used))
+             method=np.array(name), scoring=np.array(scoring_used), variant=np.array(args.variant))
     if metrics is not None:
         save_json(detect_out, metrics)
     print(f"wrote {out}" + (f" and {detect_out}" if metrics is not None else ""))

@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto", help="auto (CUDA if present), cpu or cuda")
     p.add_argument("--threads", type=int, default=1,
                    help="torch CPU threads (results are deterministic for a given --seed and --threads; make trains "
-                        "with 1, two at once): 2 is 1.2x faster alone, 4x slower beside another training "
+                        "with 1, two at once): 2 is 1.2x faster alone, 4.3x slower beside another training "
                         "(docs/policy_recipe.md)")
     p.add_argument("--out", default=None,
                    help="checkpoint to write (default: runs/policy_<mask name minus mask_>_s<seed>.pt, runs/ beside "
@@ -156,7 +156,7 @@ def load_training_data(args):
                 collection_seeds=[d["seed"] for d in D["demos"] if d["seed"] is not None])
 
 
-TRAIN_SKIP = ("data", "mask", "seed", "out", "device")   # the seed is always in the name; the rest never change it
+TRAIN_SKIP = ("data", "mask", "seed", "out")   # the seed is always in the name; the rest never change a policy
 
 
 def default_out(args) -> str:
@@ -164,7 +164,9 @@ def default_out(args) -> str:
     runs/policy_bed_s3.pt; --steps 3000 -> runs/policy_gib_steps3000_s0.pt."""
     mask = Path(args.mask)
     stem = mask.stem[len("mask_"):] if mask.stem.startswith("mask_") else mask.stem
-    tag = names.join(names.safe(stem, 120), *names.tokens(build_parser(), args, TRAIN_SKIP), f"s{args.seed}")
+    n = argparse.Namespace(**vars(args))
+    n.device = "auto" if resolve_device(args.device).type == "cpu" else resolve_device(args.device).type   # cpu is auto's
+    tag = names.join([names.safe(stem, 120)], [*names.tokens(build_parser(), n, TRAIN_SKIP), f"s{args.seed}"])
     return str(names.sibling_folder(mask, "runs") / f"policy_{tag}.pt")
 
 
@@ -226,7 +228,9 @@ def main(args):
         return loss.item()
 
     mask = data["mask"]
-    meta = dict(mask_method=mask["method"], rho=mask["rho"], seed=int(args.seed),
+    # variant: the mask's and this training's settings that differ from the defaults (gib.names), "" for make's
+    variant = names.join([mask["variant"]], names.tokens(build_parser(), args, TRAIN_SKIP + ("threads", "device")))
+    meta = dict(mask_method=mask["method"], variant=variant, rho=mask["rho"], seed=int(args.seed),
                 mask_scoring=mask["scoring"],   # "" for masks of older commits, which lack it
                 batch_size=int(args.batch_size), lr=float(args.lr), data=str(args.data), mask=str(args.mask),
                 env_args=data["env_args"], subtask_names=list(data["subtask_names"]),

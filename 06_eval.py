@@ -4,8 +4,9 @@ Paper: "Experiments and Results" -> "Simulation Results" (Table I), "Real-World
 Results" (Table II: success of each subtask and of the full task), "Tuning
 Hyperparameter rho" (Fig. 5).
 
-Four modes:
-  evaluate   --policy runs/policy_<m>_s<s>.pt --episodes 100 --out results/eval_<m>_s<s>.json
+This file evaluates (the paper's evaluation); its three report modes call gib/report.py.
+  evaluate   --policy runs/policy_<m>_s<s>.pt --episodes 100 (default --out results/eval_<m>_s<s>.json: the
+             policy's name, gib/names.py)
              Batched, paired rollouts: episode e starts from env seed 10_000 + e (skipping
              collection seeds) and draws its sampler noise from its own generator, and the
              network is called on blocks of EVAL_BLOCK rows, so every policy meets the same
@@ -13,6 +14,7 @@ Four modes:
              A subtask counts only in order: pick; place after pick; close after place.
              The full task is the environment's success (pick, place, drawer shut over the
              released broccoli). --video PATH.gif also records episode 0.
+  (reports: gib/report.py)
   summarize  --summarize results/   -> results/table.md (methods x subtasks, mean +- std over
              seeds, each seed, GiB minus each method with a 95% paired bootstrap interval
              over seeds and episodes) and figures/success.png
@@ -227,7 +229,7 @@ def eval_seeds(n, used) -> list:
     return seeds
 
 
-EVAL_SKIP = ("policy", "out", "video", "device", "summarize", "figure", "reference", "detect", "rho_sweep",
+EVAL_SKIP = ("policy", "out", "video", "summarize", "figure", "reference", "detect", "rho_sweep",
              "learning_curve")   # the flags that do not change an evaluation (gib.names)
 
 
@@ -236,7 +238,11 @@ def default_out(args) -> str:
     the name follows the policy file and this run's non-default flags, never a field read from the checkpoint."""
     pol = Path(args.policy)
     stem = pol.stem[len("policy_"):] if pol.stem.startswith("policy_") else pol.stem
-    tag = out_names.join(out_names.safe(stem, 120), *out_names.tokens(build_parser(), args, EVAL_SKIP))
+    n = argparse.Namespace(**vars(args))
+    from gib.diffusion import resolve_device
+
+    n.device = "auto" if resolve_device(args.device).type == "cpu" else resolve_device(args.device).type
+    tag = out_names.join([out_names.safe(stem, 120)], out_names.tokens(build_parser(), n, EVAL_SKIP))
     return str(out_names.sibling_folder(pol, "results") / f"eval_{tag}.json")
 
 
@@ -290,6 +296,7 @@ def evaluate(args):
     res = dict(subtask_success=[float(x) for x in sub.mean(0)], full_task_success=float(full.mean()),
                episode_full_task=[int(x) for x in full], episode_subtasks=[[int(x) for x in row] for row in sub],
                episodes=int(args.episodes), seed=int(meta["seed"]), mask_method=str(meta["mask_method"]),
+               variant=str(meta.get("variant", "")),   # the mask's and training's non-default settings (gib.names)
                rho=int(meta.get("rho", -1)), subtask_names=names, max_steps=int(max_steps),
                eval_seeds=[int(seeds[0]), int(seeds[-1])], episode_env_seeds=[int(x) for x in seeds],
                mean_episode_steps=float(steps.mean()),

@@ -51,7 +51,7 @@ $(VENV)/.installed: requirements.lock
 lock: requirements.txt
 	rm -rf .lock-venv && $(PYTHON) -m venv .lock-venv && .lock-venv/bin/python -m pip install -q -r requirements.txt
 	( echo "# Every package make venv installs, pinned: made by make lock from requirements.txt. Do not edit by hand."; \
-	  .lock-venv/bin/python -m pip freeze --exclude-editable | sed 's/+cpu$$//' ) > requirements.lock.tmp
+	  .lock-venv/bin/python -m pip freeze --exclude-editable ) > requirements.lock.tmp
 	mv requirements.lock.tmp requirements.lock && rm -rf .lock-venv
 
 test: $(VENV)/.installed

@@ -390,8 +390,8 @@ class EMA:
     def update(self, model: nn.Module):
         self.n += 1
         d = self.decay()
-        # theta_ema <- theta_ema + (1 - d) (theta - theta_ema): the same update, one call over every tensor
-        # (no faster than the loop of mul_/add_ it replaced, 1.7-2.8 ms of a 71-93 ms step: measurements/policy_recipe/step_overhead.txt)
+        # theta_ema <- theta_ema + (1 - d) (theta - theta_ema), one call over every tensor (its timing:
+        # measurements/policy_recipe/step_overhead.txt)
         torch._foreach_lerp_(list(self.model.parameters()), [p.detach() for p in model.parameters()], 1.0 - d)
         for be, b in zip(self.model.buffers(), model.buffers()):
             be.copy_(b)
@@ -448,6 +448,7 @@ def check_checkpoint(ck, path) -> None:
                 raise UserError(f"{path}: {part}.{key} is not {dim} floats (the config's "
                                 f"{'obs_dim' if part == 'obs_norm' else 'action_dim'}): {fix}")
     check_field(m.get("mask_method"), f("meta", "mask_method"), "str", fix=fix)
+    check_field(m.get("variant", ""), f("meta", "variant"), "str", fix=fix)   # "" in checkpoints before issue #49
     check_field(m.get("seed"), f("meta", "seed"), "int", 0, fix=fix)
     env_args = check_field(m.get("env_args"), f("meta", "env_args"), "dict", fix=fix)
     check_field(env_args.get("env_name"), f("meta", "env_args.env_name"), "str", fix=fix)

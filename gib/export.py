@@ -105,7 +105,7 @@ def check_export_source(src, names, ends):
         for key in group.keys():
             link = group.get(key, getlink=True)
             if isinstance(link, (h5py.SoftLink, h5py.ExternalLink)):
-                raise UserError(f"--export: {src}: {where}/{key} is a {type(link).__name__}, not data: {fix}")
+                raise UserError(f"--export: {src}: {where}/{key} is a link ({type(link).__name__}), not data: {fix}")
             item = group[key]
             if isinstance(item, h5py.Group):
                 walk(item, f"{where}/{key}", T)

@@ -133,9 +133,11 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """--help with each flag's default, except where there is none to show (None) or its help says it."""
 
     def _get_help_string(self, action):
-        text = action.help or ""
-        if action.default is None or "default" in text:
+        text, default = action.help or "", action.default
+        if default is None or default is False or "(default" in text or "default:" in text or default == argparse.SUPPRESS:
             return text
+        if isinstance(default, (list, tuple)):   # as it is typed: --pool-seeds 1 2
+            return text + " (default: " + (" ".join(map(str, default)).replace("%", "%%") or "none") + ")"
         return super()._get_help_string(action)
 
 
@@ -305,6 +307,8 @@ def load_mask(path) -> dict:
     out["method"] = check_field(m["method"], f("method"), "str", fix=MASK_FIX)
     out["rho"] = check_field(m["rho"], f("rho"), "int", 0, fix=MASK_FIX)
     out["scoring"] = check_field(m["scoring"], f("scoring"), "str", fix=MASK_FIX) if "scoring" in m else ""
+    # the settings that differ from 04's default run (gib.names), "" for the default and for older masks
+    out["variant"] = check_field(m["variant"], f("variant"), "str", fix=MASK_FIX) if "variant" in m else ""
     return out
 
 
@@ -597,14 +601,51 @@ def _json_attr(p: Path, attrs, key: str, default, kind, where="data", strings=Tr
     return v
 
 
+MAX_DATASET_BYTES = 2**33   # 8 GiB: a declared shape beyond it is a lie or a mistake, refused before any read
+
+
+DEMO_GROUPS, DEMO_DATASETS = ("obs", "next_obs", "datagen_info"), ("actions", "states", "rewards", "dones", "beta")
+
+
+def _check_structure(p: Path, where: str, g):
+    """A demo's layout as robomimic's: data/demo_<n> a group; actions, states, rewards, dones, beta datasets; obs,
+    next_obs and datagen_info groups, obs/* and next_obs/* datasets; no soft or external link anywhere in it; no
+    dataset declaring more than MAX_DATASET_BYTES (its declared shape, before anything is read)."""
+    import h5py
+
+    if not isinstance(g, h5py.Group):
+        raise UserError(f"{p}: {where} is a dataset, not a group of a demo's arrays (robomimic layout)")
+
+    def walk(group, at, inside):
+        for key in group.keys():
+            link = group.get(key, getlink=True)
+            if isinstance(link, (h5py.SoftLink, h5py.ExternalLink)):
+                raise UserError(f"{p}: {at}/{key} is a link ({type(link).__name__}), not data: store the array itself")
+            item = group[key]
+            is_group = isinstance(item, h5py.Group)
+            want = ("group" if at == where and key in DEMO_GROUPS else
+                    "dataset" if (at == where and key in DEMO_DATASETS) or inside in ("obs", "next_obs") else None)
+            if want and is_group != (want == "group"):
+                raise UserError(f"{p}: {at}/{key} is a {'group' if is_group else 'dataset'}, expected a {want} "
+                                "(robomimic layout)")
+            if is_group:
+                walk(item, f"{at}/{key}", key if at == where else inside)
+            elif float(np.prod(item.shape, dtype=np.float64)) * item.dtype.itemsize > MAX_DATASET_BYTES:
+                raise UserError(f"{p}: {at}/{key} declares shape {item.shape} ({item.dtype}), over "
+                                f"{MAX_DATASET_BYTES >> 30} GiB: not a demonstration array")
+
+    walk(g, where, "")
+
+
 def _check_demo(p: Path, n: str, g, k: int) -> int:
     """The shapes of one demo, read without its data: T >= 1 actions (T, A), every obs/* and
     subtask signal of length T, gt labels of length k. Returns T."""
+    _check_structure(p, f"data/{n}", g)
     if "actions" not in g or "obs" not in g:
         raise UserError(f"{p}: data/{n} lacks 'actions' or 'obs'")
     a = g["actions"]
-    if len(a.shape) != 2 or a.shape[0] < 1:
-        raise UserError(f"{p}: data/{n}/actions has shape {a.shape}, expected (T >= 1, action_dim)")
+    if len(a.shape) != 2 or a.shape[0] < 1 or a.shape[1] < 1:
+        raise UserError(f"{p}: data/{n}/actions has shape {a.shape}, expected (T >= 1, action_dim >= 1)")
     T = int(a.shape[0])
     if a.dtype.kind not in "iuf":
         raise UserError(f"{p}: data/{n}/actions holds {a.dtype} values, not numbers: repair that demo or rerun 01_collect.py")
@@ -726,6 +767,9 @@ def obs_layout_of(path, made_by="01_collect.py") -> dict:
     try:
         with f:
             first = _demo_names(p, f, made_by)[0]     # first: its one-line errors (no 'data' group, ...)
+            _check_structure(p, f"data/{first}", f["data"][first])
+            if "obs" not in f["data"][first]:
+                raise UserError(f"{p}: data/{first} lacks 'obs'")
             g = f["data"][first]["obs"]
             return {k: (tuple(g[k].shape[1:]), g[k].dtype.kind) for k in g.keys()}
     except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):

@@ -77,15 +77,30 @@ def suffix_of(path, base: str) -> str:
     return "_" + safe(stem, 120)
 
 
-def join(*parts: str) -> str:
-    """base_suffix_token...: a token that an earlier part already has is not repeated ('_seed101' from two
-    inputs gives one)."""
+def join(suffixes=(), tokens=()) -> str:
+    """suffix_token...: the inputs' variant suffixes, each token of them once ('_seed101' of the data and of the
+    BED run it made is one), then this run's own setting tokens, always (so `--seed 101` on data/demos_seed101.hdf5
+    is bed_seed101_seed101.npz, never the name of a run without that setting)."""
     seen, out = set(), []
-    for part in parts:
+    for part in suffixes:
         new = [t for t in str(part).split("_") if t and t not in seen]
         seen.update(new)
         out += new
-    return "_".join(out)
+    return "_".join(out + [t for t in tokens if t])
+
+
+def path_hash(path) -> str:
+    """6 hex digits of the input's resolved path: two inputs of one stem in two folders get two names."""
+    return hashlib.sha256(str(Path(path).resolve()).encode()).hexdigest()[:6]
+
+
+def elsewhere(path, home, base: str) -> str:
+    """A token for an input that lies outside `home` (the folder of --data): its stem and a hash of its resolved
+    path, so that --bed /tmp/other/bed.npz never gives the name of --bed data/bed.npz; '' inside `home`."""
+    p = Path(path)
+    if p.parent.resolve() == Path(home).resolve():
+        return ""
+    return f"{base}-{path_hash(p)}"
 
 
 def sibling_folder(path, name: str) -> Path:

@@ -39,6 +39,20 @@ def made_with() -> dict:
         except metadata.PackageNotFoundError:
             out[name] = None
     out["lock"] = lock_digest()
+    out["lock_matches"] = out["lock"] is not None and not lock_mismatches()   # this environment is the lock's
+    return out
+
+
+def lock_mismatches(path=LOCK) -> dict:
+    """{package: (installed, pinned)} for every pin of the lock that this environment does not have."""
+    out = {}
+    for name, pinned in lock_versions(path).items():
+        try:
+            have = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            have = None
+        if have is None or have.split("+")[0] != pinned.split("+")[0]:
+            out[name] = (have, pinned)
     return out
 
 
@@ -79,10 +93,11 @@ def array_fingerprint(path) -> str:
 
 def lock_line(made: list) -> str:
     """One sentence for a report: which lock made its inputs (`made_with` of each, None where absent)."""
-    locks = sorted({str(m.get("lock")) for m in made if isinstance(m, dict) and m.get("lock")})
-    missing = sum(1 for m in made if not (isinstance(m, dict) and m.get("lock")))
+    locks = sorted({str(m.get("lock")) for m in made if isinstance(m, dict) and m.get("lock_matches") is True})
+    missing = sum(1 for m in made if not (isinstance(m, dict) and m.get("lock_matches") is True))
     if not locks:
-        return "Its inputs record no lock (made before requirements.lock, or outside this repository)."
+        return ("Its inputs record no lock they were made under (made before requirements.lock, outside this "
+                "repository, or in an environment that differs from its pins).")
     return (f"Its inputs were made under requirements.lock {', '.join(f'`{x}`' for x in locks)}"
-            + (f"; {missing} of {len(made)} record none" if missing else "")
+            + (f"; {missing} of {len(made)} were not" if missing else "")
             + (": more than one build, mixed" if len(locks) > 1 else "") + ".")

@@ -58,6 +58,7 @@ def load_results(files):
                "episodes" if not (isinstance(n, int) and not isinstance(n, bool) and n > 0) else
                "seed" if not (isinstance(r["seed"], int) and not isinstance(r["seed"], bool)) else
                "mask_method" if not isinstance(r["mask_method"], str) else
+               "variant" if not isinstance(r.get("variant", ""), str) else
                "episode_full_task" if r.get("episode_full_task") is not None and not (
                    isinstance(r["episode_full_task"], list) and len(r["episode_full_task"]) == n
                    and all(v in (0, 1) and not isinstance(v, bool) for v in r["episode_full_task"])) else
@@ -131,8 +132,15 @@ def aggregate(rows):
     """{method: dict(values (S, k+1), seeds, episodes, full (S, E) per-episode outcomes or None)}
     with value columns subtasks..., full task."""
     by = {}
-    for r in rows:
-        by.setdefault(r["mask_method"], []).append(r)
+    for r in rows:   # a mask made or trained with other settings (its variant, gib.names) is its own row
+        by.setdefault(r["mask_method"] + (f"@{r['variant']}" if r.get("variant") else ""), []).append(r)
+    for m, rs in by.items():
+        seen = {}
+        for r in rs:
+            if r["seed"] in seen:
+                raise UserError(f"{seen[r['seed']]} and {r['_file']} both evaluate {m}, seed {r['seed']}: summarise one "
+                                "evaluation per mask and seed (move the other to its own folder)")
+            seen[r["seed"]] = r["_file"]
     out = {}
     for m in sorted(by, key=method_sort_key):
         rs = sorted(by[m], key=lambda r: r["seed"])

@@ -14,6 +14,7 @@ import numpy as np
 from gib import names, scoring
 from gib.io import (HelpFormatter, UserError, check_demo_names, check_paths, check_range, demo_starts, describe_keys, episode_ends,
                     load_demos, load_npz, lowdim_keys)
+from gib.detection import RHO_METHODS
 from gib.scoring import DEFAULT_SCORING, PAPER_RHO_RULE, POOL_SEEDS, RHO_RULES, SCORINGS, bed_run_path
 
 
@@ -178,8 +179,8 @@ def build_parser(methods) -> argparse.ArgumentParser:
                    help="number of subtasks to remove (Eq. 2), or 'auto': a label-free rule, needing no labels "
                         "and no policy (--rho-rule says which)")
     p.add_argument("--rho-rule", default=None, choices=list(RHO_RULES),
-                   help=f"--rho auto's rule (default {RHO_RULES[0]}; with --paper {PAPER_RHO_RULE}, chosen on held-out collections: "
-                        "measurements/paper_row/): 'otsu' sums the upper classes of Otsu's split "
+                   help=f"--rho auto's rule (default {RHO_RULES[0]}" + (f", for --paper too" if PAPER_RHO_RULE == RHO_RULES[0] else
+                        f"; with --paper {PAPER_RHO_RULE}") + ", chosen on held-out collections: measurements/paper_row/): 'otsu' sums the upper classes of Otsu's split "
                         "of each subtask's log scores (gib.scoring.otsu_rho; docs/rho_rule.md); 'tolerance' counts "
                         "the subtasks above a tolerance from the w = 1 demos' out-of-sample scores "
                         "(gib.scoring.label_free_rho; the expert-rich set's)")
@@ -242,7 +243,8 @@ def build_parser(methods) -> argparse.ArgumentParser:
                    help="lof: per-subtask mean of the BED latents z, or of the standardised low-dim observations")
     p.add_argument("--deminf-steps", type=int, default=1000, help="deminf: VAE training steps")
     p.add_argument("--deminf-chunk", type=int, default=8, help="deminf: action chunk length H")
-    p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs, gib's MinCovDet)")
+    p.add_argument("--seed", type=int, default=0, help="seed (deminf's VAEs, gib's MinCovDet, s2i's encoder; s2i's good demos "
+                   "are drawn with seed 0 whatever it is)")
     return p
 
 
@@ -260,10 +262,14 @@ def pool_paths(args) -> list:
 def resolve_presets(args):
     """--paper, --scoring and --rho-rule resolved: --paper is --scoring paper --bed-pool none (and the paper
     scoring's rho rule under --rho auto); without it, the defaults are the crowd's (robust, pooled, otsu)."""
-    if args.paper and (args.scoring not in (None, "paper") or args.bed_pool not in (["auto"], ["none"])):
-        raise UserError(f"--paper is --scoring paper --bed-pool none: drop --scoring {args.scoring or ''} "
-                        f"--bed-pool {' '.join(args.bed_pool)} (or drop --paper)")
-    paper = args.paper or (args.scoring == "paper" and args.bed_pool == ["none"])
+    overrides = [f"--{k}" for k in ("phases", "fit", "aggregate") if getattr(args, k) is not None] + \
+        ["--keep-recoveries"] * bool(args.keep_recoveries)
+    if args.paper and (args.scoring not in (None, "paper") or args.bed_pool not in (["auto"], ["none"]) or overrides):
+        raise UserError(f"--paper is --scoring paper --bed-pool none, exactly: drop "
+                        + " ".join([f"--scoring {args.scoring}"] * (args.scoring not in (None, "paper"))
+                                   + [f"--bed-pool {' '.join(args.bed_pool)}"] * (args.bed_pool not in (["auto"], ["none"]))
+                                   + overrides) + " (or drop --paper)")
+    paper = args.paper or (args.scoring == "paper" and args.bed_pool == ["none"] and not overrides)
     args.scoring = args.scoring or ("paper" if args.paper else DEFAULT_SCORING)
     args.bed_pool = ["none"] if args.paper else args.bed_pool
     if args.rho != "auto" and args.rho_rule is not None:
@@ -291,6 +297,8 @@ def variant(args, parser, paper: bool) -> str:
         n.cond_max, n.seed = parser.get_default("cond_max"), (args.seed if args.method in ("deminf", "s2i") else 0)
     if args.rho != "auto" or args.rho_rule == (PAPER_RHO_RULE if paper else RHO_RULES[0]):
         n.rho_rule = None
+    if args.method not in RHO_METHODS and args.rho != "auto":   # all, oracle, oracle_subtask and bed ignore rho
+        n.rho = "auto"
     for prefix in ("lof", "deminf", "s2i"):   # a baseline's own flags, where that baseline runs
         if args.method != prefix:
             for dest in [a.dest for a in parser._actions if a.dest.startswith(prefix + "_")]:
@@ -299,8 +307,12 @@ def variant(args, parser, paper: bool) -> str:
         n.bed_pool = ["pool" + names.safe("-".join(Path(p).stem for p in args.bed_pool))]
     skip = ("method", "data", "bed", "segments", "out", "detect_out", "export", "figures", "plot_demos", "summarize",
             "put_back", "keep_recoveries", "scoring_label")
-    return names.join(names.suffix_of(args.data, "demos"), names.suffix_of(args.bed, "bed"),
-                      names.suffix_of(args.segments, "segments"), *names.tokens(parser, n, skip))
+    home = Path(args.data).parent
+    pool = [p for p in args.bed_pool if p not in ("auto", "none")] if uses_scores else []
+    away = [names.elsewhere(p, home, base) for p, base in [(args.bed, "bed"), (args.segments, "segments")]
+            + [(p, "pool") for p in pool]]   # an input outside --data's folder: its own token
+    return names.join([names.suffix_of(args.data, "demos"), names.suffix_of(args.bed, "bed"),
+                       names.suffix_of(args.segments, "segments")], [*names.tokens(parser, n, skip), *away])
 
 
 def validate(args, parser=None):
@@ -323,7 +335,7 @@ def validate(args, parser=None):
     for flag, hi in (("phases", 64), ("lof_neighbors", 10**4), ("deminf_steps", 10**6), ("deminf_chunk", 256),
                      ("s2i_good", 10**4), ("s2i_steps", 10**6)):
         check_range(flag, getattr(args, flag), 1, hi)
-    tag = variant(args, parser or build_parser(["gib"]), paper)
+    tag = args.variant = variant(args, parser or build_parser(["gib"]), paper)
     out = Path(args.out if args.out is not None else data.parent / f"mask_{names.safe(name)}{'_' * bool(tag)}{tag}.npz")
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")

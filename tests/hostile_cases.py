@@ -260,6 +260,36 @@ def export_beta_nan(ws):
     h5(ws, fn)
 
 
+def obs_as_dataset(ws):
+    def fn(f):
+        del f["data/demo_3/obs"]
+        f.create_dataset("data/demo_3/obs", data=np.zeros(3))
+    h5(ws, fn)
+
+
+def obs_soft_link(ws):
+    h5(ws, lambda f: f["data/demo_2/obs"].__setitem__("ghost", h5py.SoftLink("/nowhere")))
+
+
+def obs_external_link(ws):
+    h5(ws, lambda f: f["data/demo_0/obs"].__setitem__("far", h5py.ExternalLink("missing.hdf5", "/x")))
+
+
+def huge_declared_shape(ws):
+    def fn(f):
+        T = len(f["data/demo_1/actions"])
+        f.create_dataset("data/demo_1/obs/huge", shape=(T, 10**9), dtype="f4")   # declared, never allocated
+    h5(ws, fn)
+
+
+def actions_zero_width(ws):
+    def fn(f):
+        T = len(f["data/demo_1/actions"])
+        del f["data/demo_1/actions"]
+        f.create_dataset("data/demo_1/actions", data=np.zeros((T, 0), np.float32))
+    h5(ws, fn)
+
+
 def deep_json(path):
     """A JSON list nested 100,000 deep (a RecursionError for a bare json.loads)."""
     return lambda ws: (ws / path).write_text("[" * 100_000 + "]" * 100_000)
@@ -536,8 +566,19 @@ CASES = [
     ("n-04-export-nan-states", "new", "04_score.py", export_nan_states, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
      "data/demo_1/states holds NaN/Inf"),
     ("n-04-export-soft-link", "new", "04_score.py", export_soft_link, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
-     "data/demo_2/extra is a SoftLink, not data"),
+     "data/demo_2/extra is a link (SoftLink), not data"),
     ("n-04-export-beta-nan", "new", "04_score.py", export_beta_nan, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta holds NaN/Inf"),
+    # (issue #50's class "structure taken on trust")
+    ("n-02-obs-is-dataset", "new", "02_bed.py", obs_as_dataset, [*D, "--out", "b.npz", *FAST_BED],
+     "data/demo_3/obs is a dataset, expected a group"),
+    ("n-02-obs-soft-link", "new", "02_bed.py", obs_soft_link, [*D, "--out", "b.npz", *FAST_BED],
+     "data/demo_2/obs/ghost is a link (SoftLink), not data"),
+    ("n-04-obs-external-link", "new", "04_score.py", obs_external_link, [*SCORE, *M2],
+     "data/demo_0/obs/far is a link (ExternalLink), not data"),
+    ("n-05-huge-declared-shape", "new", "05_train_policy.py", huge_declared_shape, [*TRAIN, "--out", "p.pt"],
+     "declares shape"),
+    ("n-05-actions-zero-width", "new", "05_train_policy.py", actions_zero_width, [*TRAIN, "--out", "p.pt"],
+     "actions has shape"),
     ("n-06-pred-horizon-0", "new", "06_eval.py", cfg(pred_horizon=0), EV, "config.pred_horizon is 0"),
     ("n-06-down-dims-string", "new", "06_eval.py", cfg(down_dims="abc"), EV, "config.down_dims is 'abc'"),
     ("n-06-action-horizon-99", "new", "06_eval.py", cfg(action_horizon=99), EV, "config.action_horizon is 99"),

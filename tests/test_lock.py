@@ -71,3 +71,11 @@ def test_every_artifact_records_what_made_it(tmp_path):
                  torch.load(tmp_path / "a.pt", weights_only=True)["made_with"]):
         assert made["numpy"] == np.__version__ and made["lock"] == provenance.lock_digest()
         assert made["lock"] is not None and len(made["lock"]) == 16
+        assert made["lock_matches"] == (not provenance.lock_mismatches())
+
+
+def test_lock_line_names_only_environments_that_match_the_lock():
+    good = {"lock": "a" * 16, "lock_matches": True}
+    assert provenance.lock_line([good, good]) == f"Its inputs were made under requirements.lock `{'a' * 16}`."
+    assert "1 of 2 were not" in provenance.lock_line([good, {"lock": "a" * 16, "lock_matches": False}])
+    assert provenance.lock_line([None, {"lock": "b" * 16}]).startswith("Its inputs record no lock")

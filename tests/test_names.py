@@ -27,6 +27,8 @@ def test_collect_names():
     assert collect_out("--error-rate", "0.5") == "data/demos.hdf5"          # the crowd's own value
     assert collect_out("--error-rate", "0.3", "--seed", "7") == "data/demos_error-rate0.3_seed7.hdf5"
     assert collect_out("--figures", "") == "data/demos.hdf5"                  # figures never change the data
+    assert collect_out("--image-size", "64") == "data/demos.hdf5"             # read only with --obs image
+    assert collect_out("--image-size", "64", "--obs", "image") == "data/demos_obs-image_image-size64.hdf5"
 
 
 def bed_out(*argv):
@@ -40,6 +42,7 @@ def test_bed_names():
     assert bed_out("--data", "data/demos_seed101.hdf5") == "data/bed_seed101.npz"
     assert bed_out("--data", "x/demos_seed101.hdf5", "--m", "0.5", "--seed", "2") == "x/bed_seed101_seed2_m0.5.npz"
     assert bed_out("--pool-seeds", "--verbose") == "data/bed.npz"             # neither changes bed.npz
+    assert bed_out("--data", "data/demos_seed101.hdf5", "--seed", "101") == "data/bed_seed101_seed101.npz"
     assert bed_out("--data", "mine/robosuite.hdf5") == "mine/bed_robosuite.npz"
 
 
@@ -51,8 +54,9 @@ def segments_out(*argv):
 def test_segment_names():
     assert segments_out() == "data/segments.npz"
     assert segments_out("--source", "env") == "data/segments_source-env.npz"
-    assert segments_out("--source", "file", "--bounds", "/a/b/my bounds.csv") == \
-        "data/segments_source-file_bounds-my-bounds.npz"
+    a, b = segments_out("--source", "file", "--bounds", "/a/b.csv"), segments_out("--source", "file", "--bounds", "/c/b.csv")
+    assert a.startswith("data/segments_source-file_bounds-b-") and a != b      # two b.csv, two names
+    assert segments_out("--source", "env", "--lift", "0.05") == "data/segments_source-env.npz"   # a heuristic flag
 
 
 def score_out(*argv):
@@ -79,10 +83,12 @@ def test_score_names(in_tmp):
     assert score_out("--method", "lof", "--rho", "75", "--lof-neighbors", "10")[0] == \
         "data/mask_lof_rho75_lof-neighbors10.npz"
     assert score_out("--lof-neighbors", "10")[0] == "data/mask_gib.npz"         # gib never reads it
-    assert score_out("--method", "bed", "--rho", "5", "--scoring", "paper")[0] == "data/mask_bed_rho5.npz"
+    assert score_out("--method", "bed", "--rho", "5", "--scoring", "paper")[0] == "data/mask_bed.npz"   # bed reads neither
     assert score_out("--bed", "data/bed_m0.5.npz")[0] == "data/mask_gib_m0.5.npz"
     assert score_out("--data", "x/demos_seed101.hdf5")[0] == "x/mask_gib_seed101.npz"   # bed, segments beside it
     assert score_out("--out", "here.npz", "--rho", "3")[:2] == ("here.npz", "detect_here.json")   # --out as given
+    other = score_out("--bed", "/tmp/other/bed.npz")[0]                       # an input outside data/: its own token
+    assert other.startswith("data/mask_gib_bed-") and other != score_out("--bed", "/tmp/else/bed.npz")[0]
 
 
 def test_paper_conflicts_with_other_scoring(in_tmp):
@@ -90,6 +96,8 @@ def test_paper_conflicts_with_other_scoring(in_tmp):
 
     with pytest.raises(UserError, match="--paper is --scoring paper --bed-pool none"):
         score_out("--paper", "--scoring", "robust")
+    with pytest.raises(UserError, match="exactly: drop --phases"):
+        score_out("--paper", "--phases", "4")
 
 
 def train_out(*argv):
@@ -105,6 +113,7 @@ def test_train_names():
     assert train_out("--threads", "2") == "runs/policy_gib_threads2_s0.pt"
     assert train_out("--mask", "expert-rich/data/mask_gib.npz") == "expert-rich/runs/policy_gib_s0.pt"
     assert train_out("--mask", "/tmp/x/mine.npz", "--device", "cpu") == "/tmp/x/policy_mine_s0.pt"
+    assert train_out("--mask", "data/mask_gib_s1.npz", "--seed", "1") == "runs/policy_gib_s1_s1.pt" != train_out("--seed", "1")
 
 
 def eval_out(*argv):
@@ -125,7 +134,7 @@ def test_names_are_safe_file_names():
     assert names.safe(r"$\frac{a}{b}$") == "frac-a-b"
     long = names.safe("x" * 500)
     assert len(long) == 60 and long != names.safe("x" * 499)
-    assert names.join("gib_s0", "_s0", "rho40") == "gib_s0_rho40"
+    assert names.join(["gib_s0", "_s0"], ["rho40", "s0"]) == "gib_s0_rho40_s0"   # suffixes once, own tokens always
     assert names.suffix_of("data/bed_m0.5.npz", "bed") == "_m0.5" and names.suffix_of("data/bed.npz", "bed") == ""
     assert str(names.sibling_folder("data/mask_gib.npz", "runs")) == "runs"
     assert Path(names.figures_folder("figures", "figures", "mask_gib_rho40", "mask_gib")) == Path("figures/mask_gib_rho40")
@@ -145,3 +154,28 @@ def test_labels_from_files_are_drawn_not_parsed_as_mathtext(tmp_path):
     (d / "eval_x_s0.json").write_text(json.dumps(r))
     report.summarize(argparse.Namespace(summarize=str(d), figure=str(tmp_path / "s.png"), reference="gib", detect=None))
     assert "$\\frac{$" in (d / "table.md").read_text() and (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_summary_keeps_variants_apart_and_refuses_one_seed_twice(tmp_path):
+    """06 --summarize: a mask of other settings (its `variant`) is its own row; two evaluations of one mask and
+    seed (e.g. a --steps 3000 policy beside make's) are refused, not averaged."""
+    import argparse
+    import json
+
+    from gib import report
+    from gib.io import UserError
+
+    d = tmp_path / "results"
+    d.mkdir()
+    ok = dict(subtask_success=[1.0, 0.5, 0.5], full_task_success=0.5, episodes=2, seed=0, mask_method="gib",
+              episode_full_task=[1, 0], subtask_names=["pick", "place", "close"])
+    (d / "eval_gib_s0.json").write_text(json.dumps(ok))
+    (d / "eval_gib_paper_s0.json").write_text(json.dumps(dict(ok, variant="paper", episode_full_task=[0, 0],
+                                                              full_task_success=0.0)))
+    args = argparse.Namespace(summarize=str(d), figure=str(tmp_path / "s.png"), reference="gib", detect=None)
+    report.summarize(args)
+    table = (d / "table.md").read_text()
+    assert "| GiB masked (paper) |" in table and "| GiB masked |" in table
+    (d / "eval_gib_steps3000_s0.json").write_text(json.dumps(ok))
+    with pytest.raises(UserError, match="both evaluate gib, seed 0"):
+        report.summarize(args)

@@ -10,7 +10,8 @@ from scipy.spatial.distance import mahalanobis as scipy_mahalanobis
 from gib import scoring
 from gib.io import UserError, load_demos, save_npz
 
-MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "made_with", "method", "rho", "scores", "scoring", "step_weight"]
+MASK_KEYS = ["beta", "d", "demo_names", "episode_ends", "made_with", "method", "rho", "scores", "scoring", "step_weight",
+             "variant"]
 
 
 @pytest.fixture
