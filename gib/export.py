@@ -92,10 +92,10 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
 
 
 def check_export_source(src, names, ends):
-    """Before 04 writes anything: every item the export will copy from src is a real group or dataset (no soft or
-    external link), of numbers or strings, float values finite, a demo's own beta (T,) in [0, 1]; a one-line
-    UserError naming the item otherwise (issue #50: the export used to write the mask first and crash, or copy
-    NaN, last)."""
+    """Before 04 writes anything: every dataset the export will copy from src holds numbers or strings, its float
+    values finite, a demo's own beta (T,) in [0, 1]; a one-line UserError naming it otherwise (issue #50: the
+    export used to write the mask first and copy NaN). Links and group/dataset swaps were refused when 04 read the
+    file (gib.io's layout check)."""
     import h5py
 
     fix = f"repair {src} (or export from a file without it); nothing was written"
@@ -103,9 +103,6 @@ def check_export_source(src, names, ends):
 
     def walk(group, where, T):
         for key in group.keys():
-            link = group.get(key, getlink=True)
-            if isinstance(link, (h5py.SoftLink, h5py.ExternalLink)):
-                raise UserError(f"--export: {src}: {where}/{key} is a link ({type(link).__name__}), not data: {fix}")
             item = group[key]
             if isinstance(item, h5py.Group):
                 walk(item, f"{where}/{key}", T)

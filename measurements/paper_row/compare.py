@@ -60,6 +60,18 @@ print("\nDetection (this mask, `detect_gib_paper.json`): AUROC "
       f"recall {det['recall_at_rho']:.3f}, removed {det['n_removed']} ({det['true_positives']} bad, "
       f"{det['n_removed'] - det['true_positives']} good); by kind: "
       + ", ".join(f"{k} {v['removed']}/{v['total']}" for k, v in sorted(det["recall_per_error_kind"].items())) + ".\n")
+if Path("data/mask_gib_paper.npz").is_file() and Path("data/mask_gib.npz").is_file():   # python 04_score.py [--paper]
+    from gib.io import load_demos
+
+    good = np.stack([d["gt_subtask_good"] for d in load_demos("data/demos.hdf5", obs_keys=[])["demos"]])
+    print("Per subtask (pick / place / close; the labels, measuring only), from `data/mask_gib_paper.npz` and "
+          "`data/mask_gib.npz`:\n")
+    print("| mask | good subtasks removed | bad subtasks kept |\n|---|---|---|")
+    for name, f in (("the paper's GiB", "data/mask_gib_paper.npz"), ("GiB", "data/mask_gib.npz")):
+        b = np.load(f)["beta"]
+        print(f"| {name} | " + " / ".join(map(str, ((b == 0) & (good == 1)).sum(0))) + " | "
+              + " / ".join(map(str, ((b == 1) & (good == 0)).sum(0))) + " |")
+    print()
 print("| seed | FLOPs (TFLOP) | training (min) | evaluation (s) |")
 print("|---|---|---|---|")
 for s in sorted(paper):
