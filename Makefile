@@ -31,10 +31,12 @@ FOREIGN_OUT ?= data_rs
 RHOS     ?= $(if $(filter crowd,$(CONFIG)),0 30 60 90 120,0 10 20 30 40 50 60)
 # JOBS policies train at once (default: one per core) with one torch thread each: on 2 cores two at
 # once is faster than one at a time with two threads (measured at batch 128: 130 ms/step each, against
-# 240 when oversubscribed). JOBS=1 gives the one training every core.
+# 240 when oversubscribed).
 NPROC    := $(shell nproc 2>/dev/null || echo 2)
 JOBS     ?= $(NPROC)
-THREADS  ?= $(if $(filter 1,$(JOBS)),$(NPROC),1)
+# one thread each, whatever JOBS: a policy's bytes depend on its thread count, so make's files never depend on
+# JOBS, and 05's own default (1) builds them by hand (docs/policy_recipe.md)
+THREADS  ?= 1
 
 .PHONY: reproduce test venv lock rho-sweep learning-curve harm headroom foreign multimodal multimodal-policies figures clean FORCE
 .DEFAULT_GOAL := reproduce
@@ -95,9 +97,20 @@ BED_FLAGS  := $(if $(BED_M),--m $(BED_M)) $(if $(BED_POOL),--pool-seeds $(POOL_S
 SCORE_FLAGS := $(if $(SCORING),--scoring $(SCORING)) $(if $(BED_POOL),--bed-pool $(or $(POOL_FILES),none))
 RHO_FLAG   := $(if $(filter-out auto,$(RHO)),--rho $(RHO),$(if $(RHO_RULE),--rho-rule $(RHO_RULE)))
 
+# ---- make's own files: a stamp, so that a hand run's file under make's name is rebuilt ------------------
+# Every file make writes gets a stamp beside it (<file>.made: its sha256 as make wrote it). A stage run by hand
+# names a variant after its settings (gib/names.py), so it never meets make's name in the default tree; in make's
+# other trees (CONFIG=expert-rich, headroom/...) a hand run with the stages' defaults can. Each make run first
+# gives such a file (its bytes differ from its stamp) the oldest time stamp, so make rebuilds it (issue #49).
+STAMP = sha256sum $(1) > $(1).made
+STALE := $(shell for s in $$(find . -name '*.made' -not -path './.venv/*' -not -path './.git/*' 2>/dev/null); do \
+           f=$${s%.made}; if [ -f "$$f" ] && ! sha256sum --status -c "$$s" 2>/dev/null; then touch -d @0 "$$f"; echo "$$f"; fi; done)
+$(if $(STALE),$(info make: $(STALE): other bytes than make wrote there (a run by hand?), so make rebuilds them))
+
 # ---- the pipeline ---------------------------------------------------------
 $(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
 	$(PY) 01_collect.py $(if $(P),--config $(CONFIG)) --out $@ --figures $(FIG)  # seed 0, low-dim
+	$(call STAMP,$@)
 
 # bed_m.txt records BED_M and changes only when it does, so that a new m retrains BED (a new BED_POOL only
 # adds the runs it lacks); scoring.txt records SCORING and BED_POOL, rho_rule.txt also RHO and RHO_RULE, so
@@ -113,22 +126,27 @@ FORCE:
 # one 02 run trains BED at seed 0 (data/bed.npz, its figures) and at each pool seed (data/bed_s<seed>.npz)
 $(P)data/bed.npz $(POOL_FILES) &: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.py gib/nets.py
 	$(PY) 02_bed.py --data $< --out $(P)data/bed.npz --figures $(FIG) $(BED_FLAGS)
+	$(foreach f,$(P)data/bed.npz $(POOL_FILES),$(call STAMP,$(f));)
 
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --figure $(FIG)/segments.png
+	$(call STAMP,$@)
 
 SCORE_DEPS := 04_score.py gib/scoring.py gib/score_cli.py gib/baselines.py gib/s2i.py gib/recovery.py
 $(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/rho_rule.txt $(P)data/segments.npz $(SCORE_DEPS)
 	$(PY) 04_score.py --method $* $(RHO_FLAG) $(SCORE_FLAGS) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
 	    --segments $(P)data/segments.npz --figures $(FIG) --out $@
+	$(call STAMP,$@)
 
 # runs/policy_<method>_s<seed>.pt and results/eval_<method>_s<seed>.json
 define POLICY_RULES
 $(P)runs/policy_$(1)_s$(2).pt: $(P)data/mask_$(1).npz $(P)data/demos.hdf5 $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $(P)data/mask_$(1).npz --seed $(2) \
 	    --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
+	$$(call STAMP,$$@)
 $(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
 	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+	$$(call STAMP,$$@)
 endef
 $(foreach m,$(METHODS),$(foreach s,$(sort $(SEEDS) $(HARM_SEEDS)),$(eval $(call POLICY_RULES,$(m),$(s)))))
 
@@ -150,6 +168,7 @@ define RHO_MASK_RULE
 $(P)data/mask_gib_rho$(1).npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/scoring.txt $(P)data/segments.npz $(SCORE_DEPS)
 	$(PY) 04_score.py --method gib --rho $(1) $(SCORE_FLAGS) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz --segments $(P)data/segments.npz \
 	    --figures "" --detect-out $(P)data/detect_gib_rho$(1).json --out $$@
+	$$(call STAMP,$$@)
 endef
 define RHO_RULES
 $(P)runs/policy_gib_rho$(1)_s$(2).pt: $(P)data/mask_gib_rho$(1).npz $(TRAIN_DEPS)

@@ -179,3 +179,26 @@ def test_summary_keeps_variants_apart_and_refuses_one_seed_twice(tmp_path):
     (d / "eval_gib_steps3000_s0.json").write_text(json.dumps(ok))
     with pytest.raises(UserError, match="both evaluate gib, seed 0"):
         report.summarize(args)
+
+
+def test_make_rebuilds_a_file_that_another_run_wrote_under_its_name(tmp_path):
+    """make stamps every file it writes (<file>.made); a file whose bytes differ from its stamp (a run by hand under
+    make's name, as in make's expert-rich tree) gets the oldest time stamp when make starts, so make rebuilds it."""
+    import os
+    import shutil
+    import subprocess
+
+    from conftest import ROOT
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    (tmp_path / "data").mkdir()
+    mine, theirs = tmp_path / "data" / "bed.npz", tmp_path / "data" / "segments.npz"
+    for f in (mine, theirs):
+        f.write_text("as make wrote it\n")
+        subprocess.run(f"sha256sum data/{f.name} > data/{f.name}.made", shell=True, cwd=tmp_path, check=True)
+    theirs.write_text("a hand run's other bytes\n")
+    out = subprocess.run(["make", "-n", "-f", str(ROOT / "Makefile"), "-C", str(tmp_path), "venv"],
+                         capture_output=True, text=True)
+    assert "./data/segments.npz: other bytes than make wrote there" in out.stdout + out.stderr
+    assert os.stat(theirs).st_mtime == 0 and os.stat(mine).st_mtime > 0
