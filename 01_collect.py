@@ -200,7 +200,9 @@ def crowd_plan(users, n_lay, rng):
 def write_hdf5(path, demos, env_args, users=()):
     import h5py
 
-    with atomic_path(path) as tmp:
+    need = sum(np.asarray(d[k]).nbytes for d in demos for k in ("actions", "states", "rewards", "dones")) + sum(
+        np.asarray(v).nbytes for d in demos for v in [*d["obs"].values(), *d["signals"].values()])   # an upper bound
+    with atomic_path(path, need) as tmp:
         with h5py.File(tmp, "w") as f:
             data = f.create_group("data")
             data.attrs["total"] = int(sum(d["T"] for d in demos))

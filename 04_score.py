@@ -39,11 +39,13 @@ Example:
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from gib import recovery, scoring
 from gib.detection import detection_report
-from gib.io import (UserError, is_lay, require_finite, run_cli, save_json, save_npz,
+from gib.io import (UserError, check_free_space, is_lay, require_finite, run_cli, save_json, save_npz,
                     seed_everything, subtask_rows)
 from gib.score_cli import Inputs, build_parser as cli_parser, load_inputs, load_pool, print_gaussians, validate
 
@@ -360,6 +362,7 @@ def main(args):
 
         check_exports_something(step_weight, args.export, args.data)
         check_export_source(args.data, x.names, x.ends)   # every item it copies, before the mask is written
+        check_free_space(args.export, os.path.getsize(args.data))   # room for the export, too
     print(f"{args.method}: removed {int((x.present & (beta == 0)).sum())} of {n_present} present subtasks "
           f"(rho = {args.rho}); {int(step_weight.sum())}/{len(step_weight)} steps kept")
     # labels measure the mask; they never make it (None without labels)

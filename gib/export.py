@@ -56,7 +56,7 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
 
     starts = demo_starts(ends)
     new_of, n_steps = {}, 0
-    with h5py.File(src, "r") as fi, atomic_path(dst) as tmp:
+    with h5py.File(src, "r") as fi, atomic_path(dst, Path(src).stat().st_size) as tmp:   # at most the source
         with h5py.File(tmp, "w") as fo:
             data = fo.create_group("data")
             for k, v in fi["data"].attrs.items():

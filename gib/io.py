@@ -445,8 +445,24 @@ def remove_stale_temps(p: Path) -> list:
     return removed
 
 
+def check_free_space(path, need_bytes: int) -> None:
+    """Before writing: the folder of `path` has room for need_bytes (an upper bound of what will be written) and a
+    margin, else a one-line refusal (a full disk mid-write can crash HDF5 rather than raise)."""
+    import shutil
+
+    parent = Path(path).parent if str(Path(path).parent) else Path(".")
+    try:
+        free = shutil.disk_usage(parent if parent.exists() else Path(".")).free
+    except OSError:
+        return
+    need = int(need_bytes * 1.1) + (1 << 20)
+    if free < need:
+        raise UserError(f"not enough disk space to write {path}: {free >> 20} MiB free in {parent}, about {need >> 20} MiB "
+                        "needed; free some space and rerun (the previous file, if any, is left as it was)")
+
+
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path, need_bytes: int = 0):
     """Yield a temporary path beside `path`; rename it over `path` on success.
 
     On any exception the temporary file is removed and `path` is untouched; a temporary file that a
@@ -456,6 +472,7 @@ def atomic_path(path):
     """
     p = check_writable(path)
     remove_stale_temps(p)
+    check_free_space(p, need_bytes)
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.stem}.{os.getpid()}.", suffix=f".tmp{p.suffix}")
     os.close(fd)
     try:
@@ -481,7 +498,7 @@ def save_npz(path, nan_ok=(), **arrays) -> Path:
     require_finite(arrays, f"refusing to write {path}", _refusing(path) + "; check the inputs for NaN/Inf",
                    skip=nan_ok)
     arrays.setdefault("made_with", np.array(made_with_json()))   # the versions and lock (gib/provenance.py)
-    with atomic_path(path) as tmp:
+    with atomic_path(path, sum(np.asarray(a).nbytes for a in arrays.values())) as tmp:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
     return Path(path)
@@ -512,7 +529,7 @@ def save_json(path, obj) -> Path:
     except ValueError:
         require_finite(obj, f"refusing to write {path}", _refusing(path))
         raise
-    with atomic_path(path) as tmp:
+    with atomic_path(path, len(text.encode())) as tmp:
         tmp.write_text(text)
     return Path(path)
 

@@ -197,3 +197,29 @@ def test_load_mask_checks_every_field(tmp_path):
         np.savez(tmp_path / "bad.npz", **{**good, key: value})
         with pytest.raises(io.UserError, match=msg):
             io.load_mask(tmp_path / "bad.npz")
+
+
+def test_a_full_disk_is_a_one_line_refusal_before_writing(tmp_path, monkeypatch):
+    """Disk full (issue #50): the writers check the room for what they write before they start; the old file stays,
+    no temporary file is left (the HDF5 library can crash, not raise, when a disk fills mid-write)."""
+    import shutil
+    from collections import namedtuple
+
+    from gib.io import save_json, save_npz
+
+    old = tmp_path / "m.npz"
+    save_npz(old, x=np.zeros(3))
+    before = old.read_bytes()
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9, 1000))
+    with pytest.raises(io.UserError, match=r"not enough disk space to write .*m\.npz: 0 MiB free"):
+        save_npz(old, x=np.zeros(10**5))
+    with pytest.raises(io.UserError, match="not enough disk space"):
+        save_json(tmp_path / "r.json", {"x": 1})
+    from conftest import load_stage
+
+    c = load_stage("01_collect")
+    with pytest.raises(io.UserError, match=r"not enough disk space to write .*d\.hdf5"):
+        c.main(c.build_parser().parse_args(["--config", "expert-rich", "--n-expert", "1", "--n-lay", "0",
+                                            "--out", str(tmp_path / "d.hdf5"), "--figures", ""]))
+    assert old.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
