@@ -626,7 +626,7 @@ DEMO_GROUPS, DEMO_DATASETS = ("obs", "next_obs", "datagen_info"), ("actions", "s
 
 def _check_structure(p: Path, where: str, g):
     """A demo's layout as robomimic's: data/demo_<n> a group; actions, states, rewards, dones, beta datasets; obs,
-    next_obs and datagen_info groups, obs/* and next_obs/* datasets; no soft or external link anywhere in it; no
+    next_obs and datagen_info groups, obs/*, next_obs/* and the subtask signals datasets; no soft or external link; no
     dataset declaring more than MAX_DATASET_BYTES (its declared shape, before anything is read)."""
     import h5py
 
@@ -641,7 +641,8 @@ def _check_structure(p: Path, where: str, g):
             item = group[key]
             is_group = isinstance(item, h5py.Group)
             want = ("group" if at == where and key in DEMO_GROUPS else
-                    "dataset" if (at == where and key in DEMO_DATASETS) or inside in ("obs", "next_obs") else None)
+                    "dataset" if (at == where and key in DEMO_DATASETS) or inside in ("obs", "next_obs")
+                    or at.endswith("/subtask_term_signals") else None)
             if want and is_group != (want == "group"):
                 raise UserError(f"{p}: {at}/{key} is a {'group' if is_group else 'dataset'}, expected a {want} "
                                 "(robomimic layout)")

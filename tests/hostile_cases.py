@@ -290,6 +290,66 @@ def actions_zero_width(ws):
     h5(ws, fn)
 
 
+def swap_to_dataset(key):
+    """data/demo_1/<key> replaced by a dataset (where a group belongs), or a group (where a dataset belongs)."""
+    def spoil(ws):
+        def fn(f):
+            g = f["data/demo_1"]
+            was_group = key in g and isinstance(g[key], h5py.Group)
+            if key in g:
+                del g[key]
+            g.create_dataset(key, data=np.zeros(3)) if was_group or key in ("next_obs",) else g.create_group(key)
+        h5(ws, fn)
+    return spoil
+
+
+def demo_as_dataset(ws):
+    def fn(f):
+        del f["data/demo_2"]
+        f.create_dataset("data/demo_2", data=np.zeros(3))
+    h5(ws, fn)
+
+
+def signal_as_group(ws):
+    def fn(f):
+        sg = f["data/demo_0/datagen_info/subtask_term_signals"]
+        name = list(sg.keys())[0]
+        del sg[name]
+        sg.create_group(name)
+    h5(ws, fn)
+
+
+def demo_level_link(ws):
+    h5(ws, lambda f: f["data/demo_1"].__setitem__("rewards_link", h5py.SoftLink("/data/demo_0/actions")))
+
+
+def huge_actions(ws):
+    def fn(f):
+        T = len(f["data/demo_0/actions"])
+        del f["data/demo_0/actions"]
+        f.create_dataset("data/demo_0/actions", shape=(T, 10**9), dtype="f4")
+    h5(ws, fn)
+
+
+def export_inf_rewards(ws):
+    def fn(f):
+        g = f["data/demo_2"]
+        r = np.zeros(len(g["actions"]))
+        r[-1] = np.inf
+        if "rewards" in g:
+            del g["rewards"]
+        g.create_dataset("rewards", data=r)
+    h5(ws, fn)
+
+
+def export_beta_above_1(ws):
+    h5(ws, lambda f: f.create_dataset("data/demo_0/beta", data=np.full(len(f["data/demo_0/actions"]), 2.0, np.float32)))
+
+
+def export_beta_short(ws):
+    h5(ws, lambda f: f.create_dataset("data/demo_0/beta", data=np.ones(3, np.float32)))
+
+
 def deep_json(path):
     """A JSON list nested 100,000 deep (a RecursionError for a bare json.loads)."""
     return lambda ws: (ws / path).write_text("[" * 100_000 + "]" * 100_000)
@@ -579,6 +639,31 @@ CASES = [
      "declares shape"),
     ("n-05-actions-zero-width", "new", "05_train_policy.py", actions_zero_width, [*TRAIN, "--out", "p.pt"],
      "actions has shape"),
+    # (more of issue #50's classes: structure, export, report JSON)
+    ("n-02-actions-is-group", "new", "02_bed.py", swap_to_dataset("actions"), [*D, "--out", "b.npz", *FAST_BED],
+     "data/demo_1/actions is a group, expected a dataset"),
+    ("n-03-next-obs-is-dataset", "new", "03_segment.py", swap_to_dataset("next_obs"), [*D, "--out", "s.npz", "--figure", ""],
+     "data/demo_1/next_obs is a dataset, expected a group"),
+    ("n-04-datagen-info-is-dataset", "new", "04_score.py", swap_to_dataset("datagen_info"), [*SCORE, *M2],
+     "data/demo_1/datagen_info is a dataset, expected a group"),
+    ("n-05-demo-is-dataset", "new", "05_train_policy.py", demo_as_dataset, [*TRAIN, "--out", "p.pt"],
+     "data/demo_2 is a dataset, not a group"),
+    ("n-02-signal-is-group", "new", "02_bed.py", signal_as_group, [*D, "--out", "b.npz", *FAST_BED],
+     "is a group, expected a dataset (robomimic layout)"),
+    ("n-04-demo-level-link", "new", "04_score.py", demo_level_link, [*SCORE, *M2],
+     "data/demo_1/rewards_link is a link (SoftLink), not data"),
+    ("n-03-huge-actions", "new", "03_segment.py", huge_actions, [*D, "--out", "s.npz", "--figure", ""],
+     "data/demo_0/actions declares shape"),
+    ("n-04-export-inf-rewards", "new", "04_score.py", export_inf_rewards, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_2/rewards holds NaN/Inf"),
+    ("n-04-export-beta-above-1", "new", "04_score.py", export_beta_above_1, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta must be"),
+    ("n-04-export-beta-short", "new", "04_score.py", export_beta_short, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta must be"),
+    ("n-04-summarize-ci-one-value", "new", "04_score.py", detect_field(precision_at_rho_ci=[0.5]), ["--summarize", "det"],
+     "precision_at_rho_ci is '[0.5]', not a [low, high] pair"),
+    ("n-04-summarize-ci-above-1", "new", "04_score.py", detect_field(recall_at_rho_ci=[0.5, 7]), ["--summarize", "det"],
+     "recall_at_rho_ci is '[0.5, 7]'"),
+    ("n-06-summarize-variant-number", "new", "06_eval.py", eval_field(variant=5), SUM, "variant is 5"),
+    ("n-06-lc-no-denoiser", "new", "06_eval.py", lambda ws: lc_dir(ws, denoiser=DROP),
+     ["--learning-curve", "lc", "--out", "lc.png"], "denoiser is 'None', not the label"),
     ("n-06-pred-horizon-0", "new", "06_eval.py", cfg(pred_horizon=0), EV, "config.pred_horizon is 0"),
     ("n-06-down-dims-string", "new", "06_eval.py", cfg(down_dims="abc"), EV, "config.down_dims is 'abc'"),
     ("n-06-action-horizon-99", "new", "06_eval.py", cfg(action_horizon=99), EV, "config.action_horizon is 99"),
