@@ -54,6 +54,7 @@ import numpy as np
 
 from gib import names
 from gib.io import HelpFormatter, UserError, check_paths, check_range, is_lay, load_demos, obs_keys_of, run_cli, save_npz, signal_bounds
+from gib.schema import read_bounds_csv
 
 MADE_BY = "01_collect.py"
 
@@ -145,53 +146,6 @@ def estimate_widths(widths, open_frac, empty_width):
         full = float(np.percentile(allw, 99))
         empty_width = lo + 0.1 * (full - lo) if typical_closed - lo > 0.2 * (full - lo) else -np.inf
     return open_width, empty_width
-
-
-# ----------------------------------------------------------------------------
-# boundaries the user already has: --source file
-# ----------------------------------------------------------------------------
-def read_bounds_file(path, names, lengths, subtask_names) -> np.ndarray:
-    """bounds (N, k, 2) from a CSV with the header `demo,subtask,start,end`, one row per (demo, subtask):
-    start and end are steps [start, end) inside the demo. A subtask without a row is absent
-    (start == end == T): only the last subtasks of a demo can be left out so; give a missing middle one a row
-    with start == end. The rows of a demo must tile its steps (checked by main). Blank lines are skipped."""
-    import csv
-
-    index = {n: i for i, n in enumerate(names)}
-    col = {n: j for j, n in enumerate(subtask_names)}
-    bounds = np.stack([np.full((len(subtask_names), 2), t, dtype=np.int64) for t in lengths])
-    seen = set()
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as f:      # -sig: a spreadsheet's byte-order mark
-            rows = [(n, r) for n, r in enumerate(csv.reader(f), start=1) if any(c.strip() for c in r)]
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"--bounds {path} cannot be read ({e.__class__.__name__}): give a CSV of demo,subtask,start,end")
-    if not rows or [c.strip() for c in rows[0][1]] != ["demo", "subtask", "start", "end"]:
-        raise UserError(f"--bounds {path}: the first line must be the header demo,subtask,start,end")
-    for line, row in rows[1:]:
-        where = f"--bounds {path} line {line}"
-        if len(row) != 4:
-            raise UserError(f"{where}: {len(row)} fields, expected 4 (demo,subtask,start,end)")
-        demo, sub, a, b = (c.strip() for c in row)
-        if demo not in index:
-            raise UserError(f"{where}: demo {demo!r} is not in the HDF5 (its demos: {names[0]} ...)")
-        if sub not in col:
-            raise UserError(f"{where}: subtask {sub!r} is not one of {' '.join(subtask_names)} (--subtasks)")
-        if (demo, sub) in seen:
-            raise UserError(f"{where}: {demo} {sub} is given twice")
-        seen.add((demo, sub))
-        try:
-            a, b = int(a), int(b)
-        except ValueError:
-            raise UserError(f"{where}: start and end must be integers, not {a!r}, {b!r}") from None
-        i = index[demo]
-        if not 0 <= a <= b <= lengths[i]:
-            raise UserError(f"{where}: [{a}, {b}) is not inside {demo}'s {lengths[i]} steps")
-        bounds[i, col[sub]] = (a, b)
-    missing = [n for i, n in enumerate(names) if not any((n, s) in seen for s in subtask_names)]
-    if missing:
-        raise UserError(f"--bounds {path} has no row for {len(missing)} demos ({missing[0]} ...): give every demo's subtasks")
-    return bounds
 
 
 # ----------------------------------------------------------------------------
@@ -356,7 +310,7 @@ def main(args):
     eb = np.stack([signal_bounds(d["signals"], subtask_names, t) for d, t in zip(demos, T)]) if have_signals else None
     bounds = {"heuristic": hb, "env": eb}.get(args.source)
     if args.source == "file":
-        bounds = read_bounds_file(args.bounds, names, T, subtask_names)
+        bounds = read_bounds_csv(args.bounds, names, T, subtask_names)
 
     # every step in exactly one subtask: the segments tile [0, T)
     for i in range(N):

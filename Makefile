@@ -59,8 +59,8 @@ lock: requirements.txt
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
 
-TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py
-EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py
+TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py gib/schema.py
+EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py gib/schema.py
 
 # ---- the data set ----------------------------------------------------------
 # CONFIG names 01's data set (01_collect.py --help): crowd (the default: five lay users, 60 demos, into
@@ -132,7 +132,7 @@ $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
 	$(PY) 03_segment.py --data $< --out $@ --figure $(FIG)/segments.png
 	$(call STAMP,$@)
 
-SCORE_DEPS := 04_score.py gib/scoring.py gib/score_cli.py gib/baselines.py gib/s2i.py gib/recovery.py
+SCORE_DEPS := 04_score.py gib/scoring.py gib/score_cli.py gib/schema.py gib/baselines.py gib/s2i.py gib/recovery.py
 $(P)data/mask_%.npz: $(P)data/demos.hdf5 $(P)data/bed.npz $(POOL_FILES) $(P)data/rho_rule.txt $(P)data/segments.npz $(SCORE_DEPS)
 	$(PY) 04_score.py --method $* $(RHO_FLAG) $(SCORE_FLAGS) --data $(P)data/demos.hdf5 --bed $(P)data/bed.npz \
 	    --segments $(P)data/segments.npz --figures $(FIG) --out $@

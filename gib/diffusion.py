@@ -409,61 +409,18 @@ def make_checkpoint(policy: DiffusionPolicy, ema: EMA, **meta) -> dict:
 
 
 def check_checkpoint(ck, path) -> None:
-    """Every field of a 05 checkpoint that 06 reads, typed and ranged (gib.io.check_field), before anything
-    is built from it: the config's sizes, the meta's mask method, seed, env_args, subtask names, step limit
-    and collection seeds. Fields that older checkpoints lack stay optional."""
-    from gib.io import UserError, check_field
+    """Every field of a 05 checkpoint that 06 reads, through its schema (gib.schema.CHECKPOINT), before anything
+    is built from it. Fields that older checkpoints lack take their values of then: the PolicyConfig defaults,
+    and Diffusion Policy's epsilon objective from before those flags."""
+    from gib.schema import CHECKPOINT, check
 
-    fix = "retrain it with 05_train_policy.py"
-    for part in ("config", "meta", "obs_norm", "act_norm", "ema_state_dict"):
-        check_field(ck.get(part) if isinstance(ck, dict) else None, f"{path}: {part}", "dict", fix=fix)
-    c, m = dict(ck["config"]), ck["meta"]
-    if "num_train_steps" in c:          # older checkpoints (PolicyConfig.from_dict renames it)
-        c["num_noise_steps"] = c.pop("num_train_steps")
-    c = {**{k: v for k, v in asdict(PolicyConfig(obs_dim=0)).items() if k != "obs_dim"},   # absent: defaults,
-         "prediction": "epsilon", "loss_weight": "uniform", **c}   # but the objective of checkpoints before those flags
-    f = lambda part, key: f"{path}: {part}.{key}"   # noqa: E731
-    for key, lo, hi in (("obs_dim", 1, 10**6), ("action_dim", 1, 10**4), ("obs_horizon", 1, 64),
-                        ("pred_horizon", 1, 1024), ("num_noise_steps", 1, 10**4), ("num_infer_steps", 1, 10**4),
-                        ("width", 1, 2**16), ("depth", 1, 256), ("kernel_size", 1, 63), ("n_groups", 1, 1024),
-                        ("step_emb_dim", 2, 2**14)):
-        check_field(c.get(key), f("config", key), "int", lo, hi, fix=fix)
-    if c["kernel_size"] % 2 == 0:   # an even kernel would change the chunk's length in the U-Net
-        raise UserError(f"{f('config', 'kernel_size')} is {c['kernel_size']}, not odd: {fix}")
-    check_field(c.get("action_horizon"), f("config", "action_horizon"), "int", 1,
-                c["pred_horizon"] - c["obs_horizon"] + 1, fix=fix + " (the executed actions must lie in the chunk)")
-    check_field(c.get("denoiser", "unet"), f("config", "denoiser"), "str", choices=("unet", "mlp"), fix=fix)
-    check_field(c.get("loss_weight"), f("config", "loss_weight"), "str", choices=("uniform", "min-snr"), fix=fix)
-    check_field(c.get("snr_gamma"), f("config", "snr_gamma"), "real", 1e-6, 1e6, fix=fix)
-    check_field(c.get("prediction"), f("config", "prediction"), "str", choices=("epsilon", "v"), fix=fix)
-    dims = c.get("down_dims")
-    if not (isinstance(dims, (list, tuple)) and dims and all(isinstance(d, int) and not isinstance(d, bool)
-                                                            and 1 <= d <= 2**14 for d in dims)):
-        check_field(dims, f("config", "down_dims"), "int", fix=fix + " (a list of channel widths)")
-    check_field(c.get("obs_keys", []), f("config", "obs_keys"), "str_list", fix=fix)
-    for part, dim in (("obs_norm", c["obs_dim"]), ("act_norm", c["action_dim"])):
-        for key in ("scale", "offset"):
-            v = ck[part].get(key)
-            if not (isinstance(v, torch.Tensor) and v.is_floating_point() and tuple(v.shape) == (dim,)):
-                raise UserError(f"{path}: {part}.{key} is not {dim} floats (the config's "
-                                f"{'obs_dim' if part == 'obs_norm' else 'action_dim'}): {fix}")
-    check_field(m.get("mask_method"), f("meta", "mask_method"), "str", fix=fix)
-    check_field(m.get("variant", ""), f("meta", "variant"), "str", fix=fix)   # "" in checkpoints before issue #49
-    check_field(m.get("seed"), f("meta", "seed"), "int", 0, fix=fix)
-    env_args = check_field(m.get("env_args"), f("meta", "env_args"), "dict", fix=fix)
-    check_field(env_args.get("env_name"), f("meta", "env_args.env_name"), "str", fix=fix)
-    kw = check_field(env_args.get("env_kwargs", {}), f("meta", "env_args.env_kwargs"), "dict", fix=fix)
-    for key, lo, hi in (("image_size", 16, 1024), ("horizon", 1, 10**6), ("n_substeps", 1, 1000)):
-        if key in kw:     # the kwargs 06 builds the environment from (gib.env.DrawerEnv.from_env_args)
-            check_field(kw[key], f("meta", f"env_args.env_kwargs.{key}"), "int", lo, hi, fix=fix)
-    for key, kind, lo in (("rho", "int", -1), ("step_limit", "int", 1), ("steps", "int", 1),
-                          ("subtask_names", "str_list", None)):
-        if key in m:
-            check_field(m[key], f("meta", key), kind, lo, fix=fix)
-    for s in m.get("collection_seeds", []) if isinstance(m.get("collection_seeds", []), list) else [None]:
-        check_field(s, f("meta", "collection_seeds"), "int", 0, fix=fix)
-    if "train_flops" in m and m["train_flops"] is not None:
-        check_field(m["train_flops"], f("meta", "train_flops"), "int", 0, fix=fix)
+    if isinstance(ck, dict) and isinstance(ck.get("config"), dict):
+        c = dict(ck["config"])
+        if "num_train_steps" in c:          # older checkpoints (PolicyConfig.from_dict renames it)
+            c["num_noise_steps"] = c.pop("num_train_steps")
+        ck = {**ck, "config": {**{k: v for k, v in asdict(PolicyConfig(obs_dim=0)).items() if k != "obs_dim"},
+                               "prediction": "epsilon", "loss_weight": "uniform", **c}}
+    check(CHECKPOINT, ck, str(path), sep=": ")
 
 
 def load_policy(path, device="cpu"):

@@ -92,31 +92,18 @@ def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
 
 
 def check_export_source(src, names, ends):
-    """Before 04 writes anything: every dataset the export will copy from src holds numbers or strings, its float
-    values finite, a demo's own beta (T,) in [0, 1]; a one-line UserError naming it otherwise (issue #50: the
-    export used to write the mask first and copy NaN). Links and group/dataset swaps were refused when 04 read the
-    file (gib.io's layout check)."""
+    """Before 04 writes anything: every dataset the export will copy from src, read through the demo's schema
+    (gib.schema.check_h5_values): numbers or strings, floats finite, a demo's own beta in [0, 1]; a one-line
+    UserError naming it otherwise (issue #50: the export used to write the mask first and copy NaN). Links,
+    group/dataset swaps and shapes were refused when 04 read the file (gib.schema.check_h5)."""
     import h5py
 
+    from gib.schema import DEMO, check_h5_values
+
     fix = f"repair {src} (or export from a file without it); nothing was written"
-    T_of = dict(zip(names, np.diff(np.concatenate([[0], np.asarray(ends)]))))
-
-    def walk(group, where, T):
-        for key in group.keys():
-            item = group[key]
-            if isinstance(item, h5py.Group):
-                walk(item, f"{where}/{key}", T)
-            elif item.dtype.kind not in "iufbSUO":
-                raise UserError(f"--export: {src}: {where}/{key} holds {item.dtype} values: {fix}")
-            elif item.dtype.kind == "f" and not np.isfinite(item[()]).all():
-                raise UserError(f"--export: {src}: {where}/{key} holds NaN/Inf: {fix}")
-            elif key == "beta" and where.count("/") == 1 and not (
-                    item.shape == (T,) and item.dtype.kind in "iuf" and np.all((item[()] >= 0) & (item[()] <= 1))):
-                raise UserError(f"--export: {src}: {where}/beta must be ({T},) step weights in [0, 1]: {fix}")
-
     with h5py.File(src, "r") as f:
         for name in names:
-            walk(f["data"][name], f"data/{name}", int(T_of[name]))
+            check_h5_values(DEMO, f["data"][name], f"--export: {src}", f"data/{name}", fix)
 
 
 def check_exports_something(step_weight, dst, src):

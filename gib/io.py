@@ -11,11 +11,8 @@ The validation path every stage takes before any work (README "Reliability"):
   check_range      each flag's range (a one-line error naming the valid range)
   check_paths      every output differs from every input and from every other output
                    (resolved: symlinks, ./ and hard links count) and can be written
-  load_demos       the dataset: demo names parse, actions and every obs/* of a demo have the
-                   same length, the JSON attributes parse, the numbers read are finite
-  load_npz(finite=...)  the named arrays of an input artifact are finite
-  check_field      one typed field read from an HDF5 attribute, an .npz, a checkpoint's config
-                   or meta, or a JSON: type, shape, range and finiteness (load_mask: a mask's fields)
+  gib/schema.py    every artifact read through its one schema: each field's kind, dtype, shape, range and
+                   finiteness, sizes bounded before a read (load_demos, load_mask, load_detect_report here)
 and before every atomic rename: save_npz, save_torch and save_json refuse non-finite
 numbers (require_finite), so a NaN result never replaces a good artifact.
 """
@@ -59,38 +56,18 @@ def beta_digest(beta) -> str:
 
 
 def load_detect_report(path, method: str, need=()) -> dict:
-    """04's detect_<method>.json, checked: a JSON object with the keys `need`, a recall_per_error_kind of
-    {kind: {removed, total, ...}}, and, when it names its mask's beta fingerprint and that mask lies
-    beside it, the same beta (a kill between 04's two writes must not pair a report with another run's
-    mask; reports without a fingerprint, from older 04, pass). One-line UserError otherwise."""
+    """04's detect_<method>.json through its schema (gib.schema.DETECT), with the keys `need`; and, when it names
+    its mask's beta fingerprint and that mask lies beside it, the same beta (a kill between 04's two writes must
+    not pair a report with another run's mask; reports without a fingerprint, from older 04, pass)."""
+    from gib.schema import DETECT, load_json_as
+
     path = Path(path)
     fix = f"rerun 04_score.py --method {method}"
-    try:
-        r = read_json(path)
-    except (OSError, ValueError) as e:
-        raise UserError(f"{path}: not a detection JSON ({e.__class__.__name__}: {e}): {fix}") from None
-    per = r.get("recall_per_error_kind", {}) if isinstance(r, dict) else None
-    if (not isinstance(per, dict) or any(k not in r for k in need)
-            or any(not isinstance(v, dict) or not {"removed", "total"} <= set(v) for v in per.values())):
-        raise UserError(f"{path}: not a detection JSON of 04_score.py"
-                        + (f" (needs {', '.join(need)})" if need else "") + f": {fix}")
-    for key in ("auroc", "precision_at_rho", "recall_at_rho"):   # a rate in [0, 1], or null where undefined
-        v = r.get(key)
-        if v is not None and not (is_number(v) and 0 <= v <= 1):
-            raise UserError(f"{path}: {key} is {v!r}, not a rate in [0, 1] or null: {fix}")
-    for key in ("rho", "n_removed", "n_labelled", "n_bad"):
-        if key in r and not (isinstance(r[key], int) and not isinstance(r[key], bool) and r[key] >= 0):
-            raise UserError(f"{path}: {key} is {r[key]!r}, not a count: {fix}")
-    for key in ("auroc_ci", "precision_at_rho_ci", "recall_at_rho_ci"):   # [low, high] rates, or null
-        v = r.get(key)
-        if v is not None and not (isinstance(v, list) and len(v) == 2 and all(is_number(x) and 0 <= x <= 1 for x in v)):
-            raise UserError(f"{path}: {key} is {str(v)[:40]!r}, not a [low, high] pair of rates or null: {fix}")
-    if r.get("scoring") is not None and not isinstance(r["scoring"], str):
-        raise UserError(f"{path}: scoring is {str(r['scoring'])[:40]!r}, not a string or null: {fix}")
-    mask_path = path.parent / r.get("mask", f"mask_{method}.npz")
+    r = load_json_as(DETECT, path, require=need, fix=fix)
+    mask_path = path.parent / Path(r.get("mask") or f"mask_{method}.npz").name
     if "beta_sha256" in r and mask_path.is_file():
         try:
-            with np.load(mask_path) as z:
+            with np.load(mask_path, allow_pickle=False) as z:
                 same = beta_digest(z["beta"]) == r["beta_sha256"]
         except (OSError, ValueError, KeyError):
             same = False
@@ -225,91 +202,17 @@ def check_range(flag: str, value, lo=None, hi=None, lo_open=False, hi_open=False
     return value
 
 
-def check_field(value, where: str, kind: str, lo=None, hi=None, shape=None, choices=None, fix=""):
-    """One field read from a file, checked; returns it as a plain value (an array for kind 'array').
-
-    where: the file and the field ('m.npz: rho'); fix: what to do (e.g. 'rerun 04_score.py').
-    kind: 'int' (an integer, 0-d arrays included, not a bool), 'real' (a finite number), 'str',
-    'dict', 'str_list' (a list of strings) or 'array' (numbers of the given shape, None = any size;
-    floats finite). lo / hi bound a number or every entry of an array; choices, a str's values.
-    A bad field: one-line UserError naming the file, the field, what it holds and what it must be.
-    """
-    def bad(expected):
-        shown = repr(value.tolist() if isinstance(value, np.ndarray) and value.size <= 4 else value)
-        if isinstance(value, np.ndarray) and value.size > 4:
-            shown = f"an array of shape {value.shape} and type {value.dtype}"
-        raise UserError(f"{where} is {shown[:60]}, expected {expected}" + (f": {fix}" if fix else ""))
-
-    rng = ("" if lo is None and hi is None else
-           f" in [{'-inf' if lo is None else _num(lo)}, {'inf' if hi is None else _num(hi)}]")
-    if kind in ("int", "real", "str") and isinstance(value, np.ndarray) and value.shape == ():
-        value = value.item()
-    if isinstance(value, np.generic):
-        value = value.item()
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            bad("an integer" + rng)
-        value = int(value)
-    elif kind == "real":
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-            bad("a finite number" + rng)
-        value = float(value)
-    elif kind == "str":
-        if not isinstance(value, str) or (choices is not None and value not in choices):
-            bad("a string" + (f" among {list(choices)}" if choices is not None else ""))
-        return value
-    elif kind == "dict":
-        if not isinstance(value, dict):
-            bad("a mapping (a JSON object)")
-        return value
-    elif kind == "str_list":
-        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-            bad("a list of strings")
-        return list(value)
-    elif kind == "array":
-        a = np.asarray(value) if not isinstance(value, np.ndarray) else value
-        want = "numbers of shape (" + ", ".join("n" if d is None else str(d) for d in shape or ()) + ")" + rng
-        if a.dtype.kind not in "iufb" or (shape is not None and (a.ndim != len(shape) or any(
-                d is not None and d != n for d, n in zip(shape, a.shape)))):
-            bad(want)
-        if a.dtype.kind == "f" and not np.isfinite(a).all():
-            bad("finite " + want)
-        if a.size and ((lo is not None and a.min() < lo) or (hi is not None and a.max() > hi)):
-            bad(want)
-        return a
-    else:   # pragma: no cover
-        raise ValueError(kind)
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        bad(("an integer" if kind == "int" else "a number") + rng)
-    return value
-
-
-MASK_FIX = "rerun 04_score.py"
 
 
 def load_mask(path) -> dict:
-    """04's mask_<method>.npz, every field checked (check_field): demo_names (N,) strings, beta (N, k) in
-    {0, 1}, step_weight (sum T_i,) in [0, 1], episode_ends (N,) increasing positive integers that end at
-    len(step_weight), method a string, rho a count, scoring (optional) a string. Plain values returned."""
-    m = load_npz(path, "04_score.py", ("demo_names", "beta", "step_weight", "episode_ends", "method", "rho"))
-    f = lambda key: f"{path}: {key}"   # noqa: E731
-    if m["demo_names"].dtype.kind != "U" or m["demo_names"].ndim != 1:
-        check_field(m["demo_names"], f("demo_names"), "str_list", fix=MASK_FIX)
-    N = len(m["demo_names"])
-    out = dict(m, demo_names=[str(n) for n in m["demo_names"]])
-    out["beta"] = check_field(m["beta"], f("beta"), "array", 0, 1, shape=(N, None), fix=MASK_FIX)
-    ends = check_field(m["episode_ends"], f("episode_ends"), "array", 1, shape=(N,), fix=MASK_FIX)
-    if ends.dtype.kind not in "iu" or np.any(np.diff(ends) < 1):
-        raise UserError(f"{path}: episode_ends must be increasing integers (one per demo): {MASK_FIX}")
-    out["episode_ends"] = ends.astype(np.int64)
-    out["step_weight"] = check_field(m["step_weight"], f("step_weight"), "array", 0, 1,
-                                     shape=(int(ends[-1]) if N else 0,), fix=MASK_FIX).astype(np.float32)
-    out["method"] = check_field(m["method"], f("method"), "str", fix=MASK_FIX)
-    out["rho"] = check_field(m["rho"], f("rho"), "int", 0, fix=MASK_FIX)
-    out["scoring"] = check_field(m["scoring"], f("scoring"), "str", fix=MASK_FIX) if "scoring" in m else ""
-    # the settings that differ from 04's default run (gib.names), "" for the default and for older masks
-    out["variant"] = check_field(m["variant"], f("variant"), "str", fix=MASK_FIX) if "variant" in m else ""
-    return out
+    """04's mask_<method>.npz through its schema (gib.schema.MASK): demo_names (N,) strings, beta (N, k) in
+    {0, 1}, step_weight (sum T_i,) in [0, 1], episode_ends (N,) increasing, method, rho a count, scoring and
+    variant strings ("" where older masks lack them). Plain values returned."""
+    from gib.schema import MASK, load_npz_as
+
+    m = load_npz_as(MASK, path, "04_score.py")
+    return dict(m, demo_names=[str(n) for n in m["demo_names"]], episode_ends=m["episode_ends"].astype(np.int64),
+                step_weight=m["step_weight"].astype(np.float32))
 
 
 def _num(x) -> str:
@@ -504,22 +407,6 @@ def save_npz(path, nan_ok=(), **arrays) -> Path:
     return Path(path)
 
 
-def load_npz(path, made_by: str, keys=(), finite=()) -> dict:
-    """Load an .npz artifact into a dict; clear errors if missing, incomplete, or if an array
-    named in `finite` holds NaN/Inf."""
-    p = require_file(path, made_by)
-    try:
-        with np.load(p, allow_pickle=False) as f:
-            out = {k: f[k] for k in f.files}
-    except Exception as e:  # corrupt or not an npz
-        raise UserError(f"{p} is not a readable .npz ({e.__class__.__name__}): rerun {made_by}") from None
-    missing = [k for k in keys if k not in out]
-    if missing:
-        raise UserError(f"{p} lacks keys {missing}: rerun {made_by}")
-    require_finite({k: out[k] for k in finite if k in out}, str(p), f"rerun {made_by}")
-    return out
-
-
 def save_json(path, obj) -> Path:
     """JSON, atomically; NaN/Inf (which JSON cannot hold) refuse the write. An object gets `made_with`."""
     if isinstance(obj, dict) and "made_with" not in obj:
@@ -602,99 +489,6 @@ def _demo_names(p: Path, f, made_by: str) -> list:
     return names
 
 
-def _json_attr(p: Path, attrs, key: str, default, kind, where="data", strings=True):
-    """attrs[key] parsed as JSON of type kind (default when absent); one-line error otherwise."""
-    if key not in attrs:
-        return default
-    raw = _attr_str(attrs[key])
-    try:
-        v = json.loads(raw)
-    except (json.JSONDecodeError, TypeError):
-        raise UserError(f"{p}: the attribute {where}.attrs[{key!r}] is not JSON ({raw[:40]!r}): "
-                        "fix it or rerun 01_collect.py") from None
-    if not isinstance(v, kind) or (kind is list and strings and not all(isinstance(x, str) for x in v)):
-        what = ("list of strings" if strings else "list") if kind is list else "object"
-        raise UserError(f"{p}: the attribute {where}.attrs[{key!r}] must be a JSON {what}, not {raw[:40]!r}")
-    return v
-
-
-MAX_DATASET_BYTES = 2**33   # 8 GiB: a declared shape beyond it is a lie or a mistake, refused before any read
-
-
-DEMO_GROUPS, DEMO_DATASETS = ("obs", "next_obs", "datagen_info"), ("actions", "states", "rewards", "dones", "beta")
-
-
-def _check_structure(p: Path, where: str, g):
-    """A demo's layout as robomimic's: data/demo_<n> a group; actions, states, rewards, dones, beta datasets; obs,
-    next_obs and datagen_info groups, obs/*, next_obs/* and the subtask signals datasets; no soft or external link; no
-    dataset declaring more than MAX_DATASET_BYTES (its declared shape, before anything is read)."""
-    import h5py
-
-    if not isinstance(g, h5py.Group):
-        raise UserError(f"{p}: {where} is a dataset, not a group of a demo's arrays (robomimic layout)")
-
-    def walk(group, at, inside):
-        for key in group.keys():
-            link = group.get(key, getlink=True)
-            if isinstance(link, (h5py.SoftLink, h5py.ExternalLink)):
-                raise UserError(f"{p}: {at}/{key} is a link ({type(link).__name__}), not data: store the array itself")
-            item = group[key]
-            is_group = isinstance(item, h5py.Group)
-            want = ("group" if at == where and key in DEMO_GROUPS else
-                    "dataset" if (at == where and key in DEMO_DATASETS) or inside in ("obs", "next_obs")
-                    or at.endswith("/subtask_term_signals") else None)
-            if want and is_group != (want == "group"):
-                raise UserError(f"{p}: {at}/{key} is a {'group' if is_group else 'dataset'}, expected a {want} "
-                                "(robomimic layout)")
-            if is_group:
-                walk(item, f"{at}/{key}", key if at == where else inside)
-            elif float(np.prod(item.shape, dtype=np.float64)) * item.dtype.itemsize > MAX_DATASET_BYTES:
-                raise UserError(f"{p}: {at}/{key} declares shape {item.shape} ({item.dtype}), over "
-                                f"{MAX_DATASET_BYTES >> 30} GiB: not a demonstration array")
-
-    walk(g, where, "")
-
-
-def _check_demo(p: Path, n: str, g, k: int) -> int:
-    """The shapes of one demo, read without its data: T >= 1 actions (T, A), every obs/* and
-    subtask signal of length T, gt labels of length k. Returns T."""
-    _check_structure(p, f"data/{n}", g)
-    if "actions" not in g or "obs" not in g:
-        raise UserError(f"{p}: data/{n} lacks 'actions' or 'obs'")
-    a = g["actions"]
-    if len(a.shape) != 2 or a.shape[0] < 1 or a.shape[1] < 1:
-        raise UserError(f"{p}: data/{n}/actions has shape {a.shape}, expected (T >= 1, action_dim >= 1)")
-    T = int(a.shape[0])
-    if a.dtype.kind not in "iuf":
-        raise UserError(f"{p}: data/{n}/actions holds {a.dtype} values, not numbers: repair that demo or rerun 01_collect.py")
-    for key in g["obs"].keys():
-        s = g["obs"][key].shape
-        if len(s) < 1 or s[0] != T:
-            raise UserError(f"{p}: data/{n}/obs/{key} has {s[0] if s else 0} steps but data/{n}/actions has {T}: "
-                            "every obs key and the actions must have one row per step")
-        if g["obs"][key].dtype.kind not in "iufb":
-            raise UserError(f"{p}: data/{n}/obs/{key} holds {g['obs'][key].dtype} values, not numbers: "
-                            "repair that demo or rerun 01_collect.py")
-        if key in OBS_WIDTHS and s[1:] != (OBS_WIDTHS[key],):
-            raise UserError(f"{p}: data/{n}/obs/{key} has rows of shape {s[1:]}, expected ({OBS_WIDTHS[key]},) "
-                            "(robomimic's layout of that key)")
-    if "seed" in g.attrs:
-        check_field(g.attrs["seed"], f"{p}: data/{n}.attrs['seed']", "int", 0,
-                    fix="the env seed of that demo (01_collect.py writes it); fix or delete the attribute")
-    if "datagen_info/subtask_term_signals" in g:
-        sg = g["datagen_info/subtask_term_signals"]
-        for key in sg.keys():
-            if sg[key].shape[:1] != (T,):
-                raise UserError(f"{p}: data/{n}/datagen_info/subtask_term_signals/{key} has shape {sg[key].shape}, "
-                                f"expected ({T},)")
-    if "gt_subtask_good" in g.attrs:
-        good = np.asarray(g.attrs["gt_subtask_good"])
-        if good.shape != (k,) or not np.isin(good, (-1, 0, 1)).all():
-            raise UserError(f"{p}: data/{n}.attrs['gt_subtask_good'] is {good.tolist()}, expected {k} values in "
-                            "{-1, 0, 1} (one per subtask)")
-    return T
-
-
 def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
     """Read a robomimic-layout HDF5 into memory, checked (README "Reliability").
 
@@ -722,17 +516,20 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
 
 
 def _read_demos(p, f, obs_keys, made_by):
+    from gib.schema import DEMO, DEMOS_DATA, check_attrs, check_h5, read_dataset
+
     names = _demo_names(p, f, made_by)
     data = f["data"]
-    subtask_names = _json_attr(p, data.attrs, "subtask_names", list(SUBTASK_NAMES), list)
-    if not subtask_names or len(set(subtask_names)) != len(subtask_names):
-        raise UserError(f"{p}: data.attrs['subtask_names'] {subtask_names} must be distinct names, at least one")
-    env_args = _json_attr(p, data.attrs, "env_args", {}, dict)
+    dims = {}
+    top = check_attrs(DEMOS_DATA, data.attrs, p, "data", dims)   # binds k where the file names its subtasks
+    subtask_names = top["subtask_names"] or list(SUBTASK_NAMES)
+    if len(set(subtask_names)) != len(subtask_names):
+        raise UserError(f"{p}: data.attrs['subtask_names'] {subtask_names} must be distinct names")
     k = len(subtask_names)
     demos, shapes = [], {}
     for n in names:
-        g = data[n]
-        _check_demo(p, n, g, k)
+        g, at = data[n], {"k": k}   # T and A are bound per demo; k by the file
+        attrs = check_h5(DEMO, g, p, f"data/{n}", at)
         keys = list(g["obs"].keys()) if obs_keys is None else list(obs_keys)
         missing = [key for key in keys if key not in g["obs"]]
         if missing:
@@ -742,34 +539,18 @@ def _read_demos(p, f, obs_keys, made_by):
             if ds.shape[1:] != first[1]:
                 raise UserError(f"{p}: data/{n}/{key} has rows of shape {ds.shape[1:]} but data/{first[0]}/{key} "
                                 f"has {first[1]}: every demo must have the same layout")
-        sig = {}
-        if "datagen_info/subtask_term_signals" in g:
-            sg = g["datagen_info/subtask_term_signals"]
-            sig = {s: sg[s][()] for s in sg.keys()}
-        gt_errors = _json_attr(p, g.attrs, "gt_errors", None, list, where=f"data/{n}")
-        if gt_errors is not None and len(gt_errors) != k:
-            raise UserError(f"{p}: data/{n}.attrs['gt_errors'] has {len(gt_errors)} entries, expected {k} (one per subtask)")
-        d = dict(
-            actions=g["actions"][()].astype(np.float32),
-            obs={key: g["obs"][key][()] for key in keys},
-            signals=sig,
+        fix = "drop or repair that demo, or rerun " + made_by
+        sg = g["datagen_info/subtask_term_signals"] if "datagen_info/subtask_term_signals" in g else {}
+        demos.append(dict(
+            actions=read_dataset(DEMO.fields["actions"], g["actions"], f"{p}: data/{n}/actions", fix, at).astype(np.float32),
+            obs={key: read_dataset(DEMO.fields["obs"].fields.fields.get(key, DEMO.fields["obs"].fields.fields["*"]),
+                                   g["obs"][key], f"{p}: data/{n}/obs/{key}", fix, at) for key in keys},
+            signals={s: sg[s][()] for s in sg.keys()},
             states=g["states"][()] if "states" in g else None,
-            operator=_attr_str(g.attrs.get("operator")),
-            seed=int(g.attrs["seed"]) if "seed" in g.attrs else None,   # the env seed (checked in _check_demo)
-            gt_subtask_good=np.asarray(g.attrs["gt_subtask_good"]) if "gt_subtask_good" in g.attrs else None,
-            gt_errors=gt_errors,
-            # 01's recoveries ([[kind, error step, recovery step]], issue #36): labels, for measuring only
-            gt_recoveries=_json_attr(p, g.attrs, "gt_recoveries", None, list, where=f"data/{n}", strings=False),
-        )
-        rec, T = d["gt_recoveries"], len(d["actions"])
-        if rec is not None and not all(isinstance(r, list) and len(r) == 3 and isinstance(r[0], str) and all(
-                isinstance(x, int) and not isinstance(x, bool) and 0 <= x <= T for x in r[1:]) for r in rec):
-            raise UserError(f"{p}: data/{n}.attrs['gt_recoveries'] must list [error kind, error step, recovery step] "
-                            f"with steps in [0, {T}]: fix it or rerun 01_collect.py")
-        require_finite({"actions": d["actions"], **{f"obs/{key}": v for key, v in d["obs"].items()}},
-                       f"{p}: data/{n}", "the dataset holds NaN/Inf; drop or repair that demo, or rerun " + made_by)
-        demos.append(d)
-    return dict(demo_names=names, demos=demos, subtask_names=subtask_names, env_args=env_args,
+            operator=attrs["operator"], seed=attrs["seed"],
+            gt_subtask_good=attrs["gt_subtask_good"], gt_errors=attrs["gt_errors"],
+            gt_recoveries=attrs["gt_recoveries"]))   # labels (issue #36): for measuring only
+    return dict(demo_names=names, demos=demos, subtask_names=subtask_names, env_args=top["env_args"],
                 has_subtask_names="subtask_names" in data.attrs)
 
 
@@ -779,15 +560,15 @@ def obs_keys_of(path, made_by="01_collect.py") -> list:
 
 
 def obs_layout_of(path, made_by="01_collect.py") -> dict:
-    """{obs key: (row shape, dtype kind)} of the file's first demo, without reading any data."""
+    """{obs key: (row shape, dtype kind)} of the file's first demo (its layout checked), without reading any data."""
+    from gib.schema import DEMO, check_h5
+
     p = require_file(path, made_by)
     f = _open_h5(p, made_by)
     try:
         with f:
             first = _demo_names(p, f, made_by)[0]     # first: its one-line errors (no 'data' group, ...)
-            _check_structure(p, f"data/{first}", f["data"][first])
-            if "obs" not in f["data"][first]:
-                raise UserError(f"{p}: data/{first} lacks 'obs'")
+            check_h5(DEMO, f["data"][first], p, f"data/{first}", {})
             g = f["data"][first]["obs"]
             return {k: (tuple(g[k].shape[1:]), g[k].dtype.kind) for k in g.keys()}
     except (OSError, KeyError, IndexError, ValueError, RuntimeError, TypeError):

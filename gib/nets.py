@@ -253,34 +253,37 @@ def check_bed_pair(npz_path, npz_run_id, ck_run_id, pt_path):
                         f"(run ids {npz_run_id} and {ck_run_id}): rerun 02_bed.py")
 
 
-def _load_ck(p):
-    """A checkpoint's tensors and plain types only: weights_only=True never runs code from the file
-    (a pickled object that would call a function is refused, in one line)."""
+def _load_ck(p, require=()):
+    """A BED checkpoint through its schema (gib.schema.BED_CHECKPOINT). Tensors and plain types only:
+    weights_only=True never runs code from the file (a pickled object that would call a function is refused)."""
     import warnings
+
+    from gib.schema import BED_CHECKPOINT, check
 
     try:
         with warnings.catch_warnings():   # torch's note on a foreign pickle protocol: the refusal below says it
             warnings.simplefilter("ignore")
-            return torch.load(p, map_location="cpu", weights_only=True)
+            ck = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as e:
         raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
+    return {**ck, **check(BED_CHECKPOINT, ck, str(p), require=require)} if isinstance(ck, dict) else check(
+        BED_CHECKPOINT, ck, str(p))
 
 
 def bed_checkpoint_run_id(pt_path):
     """The run id stored in a 02_bed.py checkpoint (None if it has none)."""
-    ck = _load_ck(require_file(pt_path, "02_bed.py"))
-    return ck.get("run_id") if isinstance(ck, dict) else None
+    return _load_ck(require_file(pt_path, "02_bed.py"))["run_id"]
 
 
 def load_bed_encoder(path="data/bed.pt") -> BedEncoder:
     """Rebuild phi from a 02_bed.py checkpoint. Where the bed.npz of the same name lies beside it,
     the two must carry the same run id (see check_bed_pair)."""
     p = require_file(path, "02_bed.py")
-    ck = _load_ck(p)
+    ck = _load_ck(p, require=("config", "encoder"))
     try:
         enc = Encoder(ck["config"])
         enc.load_state_dict(ck["encoder"])
-        stats = ck["standardiser"] if "standardiser" in ck else ck["normaliser"]   # the old name
+        stats = ck["standardiser"] if ck["standardiser"] is not None else ck["normaliser"]   # the old name
     except (KeyError, RuntimeError, EOFError, TypeError) as e:
         raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
     npz = p.with_suffix(".npz")

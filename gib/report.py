@@ -12,8 +12,7 @@ import numpy as np
 
 from gib.figures import plot_learning_curve, plot_rho_sweep, plot_success
 from gib.provenance import lock_line
-from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, is_number, load_detect_report, read_json,
-                    require_file)
+from gib.io import (SUBTASK_NAMES, UserError, atomic_path, check_paths, load_detect_report, require_file)
 
 METHOD_ORDER = ["all", "oracle", "oracle_subtask", "bed", "deminf", "lof", "s2i", "gib"]
 METHOD_LABEL = {"all": "All data", "oracle": "Oracle masked", "oracle_subtask": "Oracle (subtask) masked",
@@ -38,42 +37,22 @@ def write_detection_summary(folder) -> str:
 # ----------------------------------------------------------------------------
 # summary table (Table II analogue) and figures
 # ----------------------------------------------------------------------------
-def load_results(files):
-    """The evaluation JSONs, each checked field by field (types, ranges, no NaN) before any summary is written."""
+def load_results(files, require=()):
+    """The evaluation JSONs, each through its schema (gib.schema.EVAL) before any summary is written; require:
+    optional fields this report needs (the learning curve: train_steps, denoiser, episode_full_task)."""
+    from gib.schema import EVAL, load_json_as
+
     rows = []
-    keys = ("subtask_success", "full_task_success", "episodes", "seed", "mask_method")
     for f in files:
-        try:
-            r = read_json(f)
-            if not isinstance(r, dict) or not all(k in r for k in keys):
-                raise KeyError
-        except (ValueError, KeyError, UnicodeDecodeError, OSError):
-            raise UserError(f"{f} is not an evaluation of 06_eval.py (needs {list(keys)}, finite numbers): "
-                            "rerun 06_eval.py --policy ...") from None
-        rate = lambda v: is_number(v) and 0 <= v <= 1   # noqa: E731
-        n = r["episodes"]
-        bad = ("full_task_success" if not rate(r["full_task_success"]) else
-               "subtask_success" if not (isinstance(r["subtask_success"], list) and r["subtask_success"]
-                                         and all(rate(v) for v in r["subtask_success"])) else
-               "episodes" if not (isinstance(n, int) and not isinstance(n, bool) and n > 0) else
-               "seed" if not (isinstance(r["seed"], int) and not isinstance(r["seed"], bool)) else
-               "mask_method" if not isinstance(r["mask_method"], str) else
-               "variant" if not isinstance(r.get("variant", ""), str) else
-               "episode_full_task" if r.get("episode_full_task") is not None and not (
-                   isinstance(r["episode_full_task"], list) and len(r["episode_full_task"]) == n
-                   and all(v in (0, 1) and not isinstance(v, bool) for v in r["episode_full_task"])) else
-               "train_steps" if "train_steps" in r and not (isinstance(r["train_steps"], int)
-                                                            and not isinstance(r["train_steps"], bool)) else None)
-        if bad:
-            raise UserError(f"{f}: {bad} is {r[bad]!r}, not what 06_eval.py writes: rerun 06_eval.py --policy ...")
-        names = r.get("subtask_names", list(SUBTASK_NAMES))
-        if not (isinstance(names, list) and all(isinstance(x, str) for x in names)
-                and len(names) == len(r["subtask_success"])):
+        r = load_json_as(EVAL, f, require=require)
+        names = r["subtask_names"] or list(SUBTASK_NAMES)
+        if len(names) != len(r["subtask_success"]):
             raise UserError(f"{f}: subtask_names {names!r} do not name its {len(r['subtask_success'])} subtask "
                             "success rates: rerun 06_eval.py --policy ...")
-        if rows and names != rows[0].get("subtask_names", list(SUBTASK_NAMES)):
+        r["subtask_names"] = names
+        if rows and names != rows[0]["subtask_names"]:
             raise UserError(f"{f} evaluates the subtasks {names}, {rows[0]['_file']} evaluates "
-                            f"{rows[0].get('subtask_names', list(SUBTASK_NAMES))}: summarise evaluations of one task "
+                            f"{rows[0]['subtask_names']}: summarise evaluations of one task "
                             "(move the others to their own folder)")
         r["_file"] = str(f)
         rows.append(r)
@@ -253,14 +232,11 @@ def learning_curve(args):
 
     files, out = eval_files(args.learning_curve, "eval_*.json", args.out or "figures/learning_curve.png",
                             "run make learning-curve (or 05 --steps N, then 06, per budget) first")
-    rows = load_results(files)
+    rows = load_results(files, require=("train_steps", "denoiser", "episode_full_task"))
     by = {}
     for r in rows:
-        if r.get("train_steps", -1) < 1 or r.get("episode_full_task") is None:
-            raise UserError(f"{r['_file']} has no train_steps or episode_full_task: re-evaluate it with this 06_eval.py")
-        if not isinstance(r.get("denoiser"), str):
-            raise UserError(f"{r['_file']}: denoiser is {str(r.get('denoiser'))[:40]!r}, not the label 06_eval.py "
-                            "writes (e.g. 'unet 32-64-128 v-pred'): re-evaluate it with this 06_eval.py")
+        if r["episode_full_task"] is None:
+            raise UserError(f"{r['_file']} has no episode_full_task: re-evaluate it with this 06_eval.py")
         by.setdefault((r["denoiser"], r["mask_method"]), {}).setdefault(r["train_steps"], []).append(r)
     curves = {}
     for key, per_budget in sorted(by.items()):

@@ -13,7 +13,8 @@ import numpy as np
 
 from gib import names, scoring
 from gib.io import (HelpFormatter, UserError, check_demo_names, check_paths, check_range, demo_starts, describe_keys, episode_ends,
-                    load_demos, load_npz, lowdim_keys)
+                    load_demos, lowdim_keys)
+from gib.schema import BED, SEGMENTS, load_npz_as
 from gib.detection import RHO_METHODS
 from gib.scoring import DEFAULT_SCORING, PAPER_RHO_RULE, POOL_SEEDS, RHO_RULES, SCORINGS, bed_run_path
 
@@ -53,24 +54,12 @@ def load_inputs(args) -> Inputs:
     T = np.array([len(dm["actions"]) for dm in demos], dtype=np.int64)
     ends = episode_ends(T)
     bed = load_bed_run(args.bed, args.data, names, ends)
-    seg = load_npz(args.segments, "03_segment.py", keys=["demo_names", "bounds", "k", "subtask_names"])
+    seg = load_npz_as(SEGMENTS, args.segments, "03_segment.py", context=dict(lengths=T, names=names))
     check_demo_names(names, seg["demo_names"], args.data, args.segments)
-    k_field, bounds = np.asarray(seg["k"]), np.asarray(seg["bounds"])
-    if k_field.shape != () or k_field.dtype.kind not in "iu" or int(k_field) < 1 or bounds.dtype.kind not in "iu":
-        raise UserError(f"{args.segments}: k must be a positive integer and bounds integers (k is {k_field!r}): "
-                        "rerun 03_segment.py")
-    B = bounds.astype(np.int64)
-    N, k = len(T), int(k_field)
-    if B.shape != (N, k, 2):
-        raise UserError(f"{args.segments} bounds have shape {B.shape}, expected ({N}, {k}, 2): rerun 03_segment.py")
-    for i, n in enumerate(names):
-        b = B[i]
-        if b[0, 0] != 0 or b[-1, 1] != T[i] or np.any(b[1:, 0] != b[:-1, 1]) or np.any(b[:, 1] < b[:, 0]):
-            raise UserError(f"{args.segments}: the subtasks of {n} do not tile its {T[i]} steps "
-                            f"(bounds {b.tolist()}): rerun 03_segment.py")
+    B, N, k = seg["bounds"].astype(np.int64), len(T), seg["k"]
     has_gt = all(dm["gt_subtask_good"] is not None and len(dm["gt_subtask_good"]) == k for dm in demos)
     return Inputs(
-        bed_run_id=str(bed["run_id"]) if "run_id" in bed else None,
+        bed_run_id=bed["run_id"],
         names=names, demos=demos, z=np.asarray(bed["z"], dtype=np.float64), w=np.asarray(bed["w"]),
         w_binary=np.asarray(bed["w_binary"]).astype(int), B=B, starts=demo_starts(ends), ends=ends,
         present=B[:, :, 1] > B[:, :, 0], subtask_names=[str(s) for s in seg["subtask_names"]],
@@ -81,15 +70,10 @@ def load_inputs(args) -> Inputs:
 
 def load_bed_run(path, data_path, names, ends) -> dict:
     """One 02_bed.py run (--bed or a --bed-pool member), checked against the demos of data_path."""
-    bed = load_npz(path, "02_bed.py", keys=["demo_names", "w", "w_binary", "z", "episode_ends"], finite=["w", "z"])
+    bed = load_npz_as(BED, path, "02_bed.py")
     check_bed_pair_of(path, bed)
-    if bed["z"].ndim != 2 or bed["z"].dtype.kind != "f" or bed["w"].ndim != 1 or bed["w_binary"].ndim != 1:
-        raise UserError(f"{path}: z must be (steps, latent size) floats and w, w_binary one per demo "
-                        f"(z has shape {bed['z'].shape}): rerun 02_bed.py")
-    if not np.isin(bed["w_binary"], (0, 1)).all() or np.any((bed["w"] < 0) | (bed["w"] > 1)):
-        raise UserError(f"{path}: w must lie in [0, 1] and w_binary in {{0, 1}}: rerun 02_bed.py")
     check_demo_names(names, bed["demo_names"], data_path, path)
-    if len(bed["episode_ends"]) != len(ends) or np.any(bed["episode_ends"] != ends) or len(bed["z"]) != ends[-1]:
+    if len(bed["episode_ends"]) != len(ends) or np.any(bed["episode_ends"] != ends):
         raise UserError(f"{path} latents do not match the demo lengths in {data_path}: rerun 02_bed.py")
     return bed
 
@@ -102,7 +86,7 @@ def load_pool(args, x: Inputs) -> list:
         if Path(path).resolve() == Path(args.bed).resolve() or any(Path(path).resolve() == Path(p).resolve() for p, _, _ in pool):
             raise UserError(f"--bed-pool {path} is given twice (or is --bed itself): pool different BED runs")
         bed = load_bed_run(path, args.data, x.names, x.ends)
-        run_id = str(bed["run_id"]) if "run_id" in bed else None
+        run_id = bed["run_id"]
         if run_id in run_ids:
             raise UserError(f"--bed-pool {path} is the same BED run as {run_ids[run_id]} (run_id "
                             f"{run_id[:12]}): pool runs of different 02_bed.py --seed")
@@ -140,7 +124,7 @@ def check_bed_pair_of(bed_path, bed):
 
     pt = Path(bed_path).with_suffix(".pt")
     if pt.is_file():
-        npz_id = str(bed["run_id"]) if "run_id" in bed else None
+        npz_id = bed["run_id"]
         check_bed_pair(bed_path, npz_id, bed_checkpoint_run_id(pt), pt)
 
 
@@ -179,7 +163,7 @@ def build_parser(methods) -> argparse.ArgumentParser:
                    help="number of subtasks to remove (Eq. 2), or 'auto': a label-free rule, needing no labels "
                         "and no policy (--rho-rule says which)")
     p.add_argument("--rho-rule", default=None, choices=list(RHO_RULES),
-                   help=f"--rho auto's rule (default {RHO_RULES[0]}" + (f", for --paper too" if PAPER_RHO_RULE == RHO_RULES[0] else
+                   help=f"--rho auto's rule (default {RHO_RULES[0]}" + (", for --paper too" if PAPER_RHO_RULE == RHO_RULES[0] else
                         f"; with --paper {PAPER_RHO_RULE}") + ", chosen on held-out collections: measurements/paper_row/): 'otsu' sums the upper classes of Otsu's split "
                         "of each subtask's log scores (gib.scoring.otsu_rho; docs/rho_rule.md); 'tolerance' counts "
                         "the subtasks above a tolerance from the w = 1 demos' out-of-sample scores "
@@ -265,7 +249,7 @@ def resolve_presets(args):
     overrides = [f"--{k}" for k in ("phases", "fit", "aggregate") if getattr(args, k) is not None] + \
         ["--keep-recoveries"] * bool(args.keep_recoveries)
     if args.paper and (args.scoring not in (None, "paper") or args.bed_pool not in (["auto"], ["none"]) or overrides):
-        raise UserError(f"--paper is --scoring paper --bed-pool none, exactly: drop "
+        raise UserError("--paper is --scoring paper --bed-pool none, exactly: drop "
                         + " ".join([f"--scoring {args.scoring}"] * (args.scoring not in (None, "paper"))
                                    + [f"--bed-pool {' '.join(args.bed_pool)}"] * (args.bed_pool not in (["auto"], ["none"]))
                                    + overrides) + " (or drop --paper)")

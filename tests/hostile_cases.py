@@ -350,6 +350,61 @@ def export_beta_short(ws):
     h5(ws, lambda f: f.create_dataset("data/demo_0/beta", data=np.ones(3, np.float32)))
 
 
+def npz_huge_header(name, key):
+    """<name>'s member <key> rewritten with an .npy header that declares 10^12 float64 values (8 TB) over a few
+    bytes of data: np.load would try to allocate it."""
+    def spoil(ws):
+        import zipfile
+
+        members = dict(np.load(ws / name))
+        with zipfile.ZipFile(ws / name, "w") as z:
+            for k, v in members.items():
+                with z.open(f"{k}.npy", "w") as fh:
+                    if k == key:
+                        np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False,
+                                                                  "shape": (10**6, 10**6)})
+                        fh.write(b"\0" * 64)
+                    else:
+                        np.lib.format.write_array(fh, v, allow_pickle=False)
+    return spoil
+
+
+def obs_rows_short(ws):
+    h5(ws, lambda f: replace(f, "data/demo_2/obs/robot0_eef_pos", f["data/demo_2/obs/robot0_eef_pos"][()][:-1]))
+
+
+def next_obs_link(ws):
+    def fn(f):
+        g = f["data/demo_1"]
+        if "next_obs" not in g:
+            g.create_group("next_obs")
+        g["next_obs"]["far"] = h5py.ExternalLink("missing.hdf5", "/x")
+    h5(ws, fn)
+
+
+def export_nan_next_obs(ws):
+    def fn(f):
+        g = f["data/demo_3"]
+        v = g["obs/robot0_eef_pos"][()].astype(np.float64)
+        v[-1, 1] = np.nan
+        if "next_obs" in g:
+            del g["next_obs"]
+        g.create_dataset("next_obs/robot0_eef_pos", data=v)
+    h5(ws, fn)
+
+
+def export_huge_extra(ws):
+    h5(ws, lambda f: f.create_dataset("data/demo_1/extra", shape=(len(f["data/demo_1/actions"]), 10**9), dtype="f4"))
+
+
+def export_object_dataset(ws):
+    h5(ws, lambda f: f.create_dataset("data/demo_0/notes", data=np.zeros(2, dtype=[("a", "f4"), ("b", "i4")])))
+
+
+def obs_norm_nan(ws):
+    policy(ws, lambda ck: ck["obs_norm"]["offset"].__setitem__(0, float("nan")))
+
+
 def deep_json(path):
     """A JSON list nested 100,000 deep (a RecursionError for a bare json.loads)."""
     return lambda ws: (ws / path).write_text("[" * 100_000 + "]" * 100_000)
@@ -475,15 +530,15 @@ CASES = [
      "obs/robot0_eef_pos holds |S8 values, not numbers"),
     ("5-03-eef-pos-2-columns", "5", "03_segment.py", eef_two_columns, [*D, "--out", "seg.npz", "--figure", ""],
      "robot0_eef_pos has rows of shape (2,), expected (3,)"),
-    ("5-04-segments-k-string", "5", "04_score.py", seg_k_string, [*SCORE, *M2], "k must be a positive integer"),
-    ("5-04-bed-z-1d", "5", "04_score.py", bed_z_1d, [*SCORE, *M2], "z must be (steps, latent size) floats"),
+    ("5-04-segments-k-string", "5", "04_score.py", seg_k_string, [*SCORE, *M2], "seg.npz: k is 'three', expected an integer in [1, inf]"),
+    ("5-04-bed-z-1d", "5", "04_score.py", bed_z_1d, [*SCORE, *M2], "z is an array of shape (5304,) and type float32, expected numbers of shape (steps, latent >= 1)"),
     ("5-05-mask-rho-string", "5", "05_train_policy.py", mask_rho_string, [*TRAIN, "--out", "policy.pt"],
      "mask.npz: rho is 'five', expected an integer"),
     ("5-05-seed-attr-string", "5", "05_train_policy.py", seed_attr_string, [*TRAIN, "--out", "policy.pt"],
      "attrs['seed'] is 'abc', expected an integer"),
     ("5-06-config-unknown-obs-key", "5", "06_eval.py", policy_unknown_obs_key, EVD,
      "config.obs_keys names ['no_such_key']"),
-    ("5-06-meta-no-mask-method", "5", "06_eval.py", policy_no_mask_method, EV, "meta.mask_method is None"),
+    ("5-06-meta-no-mask-method", "5", "06_eval.py", policy_no_mask_method, EV, "meta lacks keys ['mask_method']"),
     ("5-06-meta-env-args-list", "5", "06_eval.py", policy_env_args_list, EV, "meta.env_args is [], expected a mapping"),
     ("5-06-summarize-success-high", "5", "06_eval.py", eval_field(full_task_success="high"), SUM,
      "full_task_success is 'high'"),
@@ -505,7 +560,7 @@ CASES = [
      "cannot write a .xyz figure"),
     # the issue's minor list
     ("m-05-step-weight-nan", "minor", "05_train_policy.py", lambda ws: step_weight(ws, set_first(np.nan)),
-     [*TRAIN, "--out", "policy.pt"], "step_weight is an array of shape (663,) and type float32, expected finite"),
+     [*TRAIN, "--out", "policy.pt"], "step_weight has 1 NaN/Inf value among 663, expected finite"),
     ("m-05-step-weight-negative", "minor", "05_train_policy.py", lambda ws: step_weight(ws, set_first(-1.0)),
      [*TRAIN, "--out", "policy.pt"], "in [0, 1]"),
     ("m-05-step-weight-1e30", "minor", "05_train_policy.py", lambda ws: step_weight(ws, set_first(1e30)),
@@ -543,21 +598,21 @@ CASES = [
     ("n-03-no-gripper", "new", "03_segment.py", no_gripper, [*D, "--out", "s.npz", "--figure", ""],
      "has no obs robot0_gripper_qpos, the heuristic's cues"),
     ("n-03-subtask-names-ints", "new", "03_segment.py", subtask_names_ints, [*D, "--out", "s.npz", "--figure", ""],
-     "must be a JSON list of strings"),
+     "subtask_names'] is [1, 2, 3], expected a list of k >= 1 strings"),
     ("n-03-gt-good-5", "new", "03_segment.py", gt_good_5, [*D, "--out", "s.npz", "--figure", ""], "is [1, 5, 1]"),
     ("n-03-figure-is-folder", "new", "03_segment.py", lambda ws: sub(ws, "f.png"),
      [*D, "--out", "s.npz", "--figure", "f.png"], "f.png is a folder"),
     ("n-04-bounds-past-end", "new", "04_score.py", lambda ws: seg_bounds(ws, lambda b: b + 1000), [*SCORE, *M2],
      "do not tile its"),
     ("n-04-bounds-one-demo-short", "new", "04_score.py", lambda ws: seg_bounds(ws, lambda b: b[:-1]), [*SCORE, *M2],
-     "bounds have shape (8, 3, 2)"),
+     "bounds is an array of shape (8, 3, 2) and type int64, expected numbers of shape (9, 3, 2)"),
     ("n-04-bounds-negative", "new", "04_score.py", lambda ws: seg_bounds(ws, lambda b: b - 5), [*SCORE, *M2],
-     "do not tile its"),
+     "seg.npz: bounds has values in [-5, "),
     ("n-04-bed-no-w", "new", "04_score.py", lambda ws: npz(ws, "bed.npz", w=None), [*SCORE, *M2], "lacks keys ['w']"),
     ("n-04-bed-z-rows", "new", "04_score.py", lambda ws: npz(ws, "bed.npz", z=lambda z: z[:-3]), [*SCORE, *M2],
-     "latents do not match the demo lengths"),
+     "bed.npz: its 660 steps do not match episode_ends, which end at 663"),
     ("n-04-w-above-1", "new", "04_score.py", lambda ws: npz(ws, "bed.npz", w=lambda w: w + 1.5), [*SCORE, *M2],
-     "w must lie in [0, 1]"),
+     "w has values in"),
     ("n-04-method-bogus", "new", "04_score.py", nothing, [*SCORE, "--method", "bogus", "--out", "m.npz"],
      "invalid choice: 'bogus'"),
     ("n-04-rho-fraction", "new", "04_score.py", nothing, [*SCORE, "--rho", "1.5", "--out", "m.npz"],
@@ -565,7 +620,7 @@ CASES = [
     ("n-04-summarize-empty", "new", "04_score.py", lambda ws: sub(ws, "empty"), ["--summarize", "empty"],
      "no detect_<method>.json in empty"),
     ("n-04-summarize-list-json", "new", "04_score.py", detect_list, ["--summarize", "det"],
-     "detect_lof.json: not a detection JSON"),
+     "det/detect_lof.json is not a detection JSON of 04_score.py (a JSON object)"),
     ("n-04-bed-pool-missing", "new", "04_score.py", nothing,
      [*SCORE[:-2], "--bed-pool", "nope.npz", *M2], "--bed-pool nope.npz not found"),
     ("n-04-plot-demos-path", "new", "04_score.py", nothing,
@@ -580,7 +635,7 @@ CASES = [
      lambda ws: npz(ws, "mask.npz", demo_names=lambda n: n[::-1]), [*TRAIN, "--out", "policy.pt"],
      "describe different demos"),
     ("n-05-step-weight-short", "new", "05_train_policy.py", lambda ws: step_weight(ws, lambda w: w[:-1]),
-     [*TRAIN, "--out", "policy.pt"], "step_weight is an array of shape (662,)"),
+     [*TRAIN, "--out", "policy.pt"], "mask.npz: its 662 steps do not match episode_ends, which end at 663"),
     ("n-05-keeps-nothing", "new", "05_train_policy.py", lambda ws: step_weight(ws, lambda w: 0 * w),
      [*TRAIN, "--out", "policy.pt"], "keeps no step"),
     ("n-05-mask-method-number", "new", "05_train_policy.py", lambda ws: npz(ws, "mask.npz", method=np.array(5)),
@@ -613,15 +668,15 @@ CASES = [
      "--episodes 10000000 must be in [1, 100000]"),
     # (issue #50's class "reports trust their JSON")
     ("n-04-summarize-ci-string", "new", "04_score.py", detect_field(auroc_ci="xy"), ["--summarize", "det"],
-     "auroc_ci is 'xy', not a [low, high] pair"),
+     "det/detect_gib.json: auroc_ci is 'xy', expected a list of 2 finite numbers in [0, 1]"),
     ("n-04-summarize-scoring-number", "new", "04_score.py", detect_field(scoring=5), ["--summarize", "det"],
-     "scoring is '5', not a string or null"),
+     "det/detect_gib.json: scoring is 5, expected a string"),
     ("n-04-summarize-deep-json", "new", "04_score.py", deep_json("det/detect_gib.json"), ["--summarize", "det"],
      "nested too deep"),
     ("n-06-summarize-deep-json", "new", "06_eval.py", deep_json("results/eval_all_s0.json"), SUM,
      "is not an evaluation of 06_eval.py"),
     ("n-06-lc-denoiser-list", "new", "06_eval.py", lambda ws: lc_dir(ws, denoiser=["unet"]),
-     ["--learning-curve", "lc", "--out", "lc.png"], "denoiser is \"['unet']\", not the label"),
+     ["--learning-curve", "lc", "--out", "lc.png"], "denoiser is ['unet'], expected a string"),
     # (issue #50's class "the export writes first and checks last": now it checks, then writes the mask)
     ("n-04-export-nan-states", "new", "04_score.py", export_nan_states, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
      "data/demo_1/states holds NaN/Inf"),
@@ -656,14 +711,54 @@ CASES = [
      "data/demo_0/actions declares shape"),
     ("n-04-export-inf-rewards", "new", "04_score.py", export_inf_rewards, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_2/rewards holds NaN/Inf"),
     ("n-04-export-beta-above-1", "new", "04_score.py", export_beta_above_1, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta must be"),
-    ("n-04-export-beta-short", "new", "04_score.py", export_beta_short, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta must be"),
+    ("n-04-export-beta-short", "new", "04_score.py", export_beta_short, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta has 3 steps but the demo's actions have 77"),
     ("n-04-summarize-ci-one-value", "new", "04_score.py", detect_field(precision_at_rho_ci=[0.5]), ["--summarize", "det"],
-     "precision_at_rho_ci is '[0.5]', not a [low, high] pair"),
+     "precision_at_rho_ci is [0.5], expected a list of 2 finite numbers in [0, 1]"),
     ("n-04-summarize-ci-above-1", "new", "04_score.py", detect_field(recall_at_rho_ci=[0.5, 7]), ["--summarize", "det"],
-     "recall_at_rho_ci is '[0.5, 7]'"),
+     "recall_at_rho_ci is [0.5, 7], expected a list of 2 finite numbers in [0, 1]"),
     ("n-06-summarize-variant-number", "new", "06_eval.py", eval_field(variant=5), SUM, "variant is 5"),
     ("n-06-lc-no-denoiser", "new", "06_eval.py", lambda ws: lc_dir(ws, denoiser=DROP),
-     ["--learning-curve", "lc", "--out", "lc.png"], "denoiser is 'None', not the label"),
+     ["--learning-curve", "lc", "--out", "lc.png"], "lc/eval_unet_all_n200_s0.json lacks keys ['denoiser']"),
+    # (issue #50, a third round: npz headers, rows, links, report and checkpoint fields; each message as measured)
+    ("n-05-mask-huge-header", "new", "05_train_policy.py", npz_huge_header("mask.npz", "step_weight"),
+     [*TRAIN, "--out", "p.pt"], "step_weight declares shape (1000000, 1000000)"),
+    ("n-04-bed-huge-header", "new", "04_score.py", npz_huge_header("bed.npz", "z"), [*SCORE, *M2],
+     "z declares shape (1000000, 1000000)"),
+    ("n-04-seg-huge-header", "new", "04_score.py", npz_huge_header("seg.npz", "bounds"), [*SCORE, *M2],
+     "bounds declares shape (1000000, 1000000)"),
+    ("n-04-bed-z-zero-width", "new", "04_score.py", lambda ws: npz(ws, "bed.npz", z=lambda z: z[:, :0]), [*SCORE, *M2],
+     "z is an array of shape"),
+    ("n-05-obs-rows-short", "new", "05_train_policy.py", obs_rows_short, [*TRAIN, "--out", "p.pt"],
+     "but the demo's actions have"),
+    ("n-02-states-is-group", "new", "02_bed.py", swap_to_dataset("states"), [*D, "--out", "b.npz", *FAST_BED],
+     "data/demo_1/states is a group, expected a dataset"),
+    ("n-05-next-obs-external-link", "new", "05_train_policy.py", next_obs_link, [*TRAIN, "--out", "p.pt"],
+     "data/demo_1/next_obs/far is a link (ExternalLink), not data"),
+    ("n-04-export-nan-next-obs", "new", "04_score.py", export_nan_next_obs, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
+     "data/demo_3/next_obs/robot0_eef_pos holds NaN/Inf"),
+    ("n-04-export-huge-extra", "new", "04_score.py", export_huge_extra, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_1/extra declares shape"),
+    ("n-04-export-compound-dataset", "new", "04_score.py", export_object_dataset, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
+     "data/demo_0/notes holds"),
+    ("n-04-summarize-kind-no-total", "new", "04_score.py",
+     detect_field(recall_per_error_kind={"missed_grasp": {"removed": 1}}), ["--summarize", "det"],
+     "recall_per_error_kind.missed_grasp lacks keys ['total']"),
+    ("n-04-summarize-kind-negative", "new", "04_score.py",
+     detect_field(recall_per_error_kind={"missed_grasp": {"removed": -1, "total": 3}}), ["--summarize", "det"],
+     "recall_per_error_kind.missed_grasp.removed is -1"),
+    ("n-04-summarize-n-removed-string", "new", "04_score.py", detect_field(n_removed="x"), ["--summarize", "det"],
+     "n_removed is 'x'"),
+    ("n-06-summarize-subtask-strings", "new", "06_eval.py", eval_field(subtask_success=["a", "b", "c"]), SUM,
+     "subtask_success is ['a', 'b', 'c']"),
+    ("n-06-summarize-episodes-0", "new", "06_eval.py", eval_field(episodes=0, episode_full_task=DROP), SUM,
+     "episodes is 0"),
+    ("n-06-summarize-names-short", "new", "06_eval.py", eval_field(subtask_names=["pick"]), SUM,
+     "subtask_names is ['pick']"),
+    ("n-06-lc-train-steps-0", "new", "06_eval.py", lambda ws: lc_dir(ws, train_steps=0),
+     ["--learning-curve", "lc", "--out", "lc.png"], "train_steps is 0"),
+    ("n-06-collection-seeds-strings", "new", "06_eval.py", meta(collection_seeds=["x"]), EV,
+     "meta.collection_seeds is ['x']"),
+    ("n-06-train-flops-string", "new", "06_eval.py", meta(train_flops="many"), EV, "meta.train_flops is 'many'"),
+    ("n-06-obs-norm-nan", "new", "06_eval.py", obs_norm_nan, EV, "obs_norm.offset holds NaN/Inf"),
     ("n-06-pred-horizon-0", "new", "06_eval.py", cfg(pred_horizon=0), EV, "config.pred_horizon is 0"),
     ("n-06-down-dims-string", "new", "06_eval.py", cfg(down_dims="abc"), EV, "config.down_dims is 'abc'"),
     ("n-06-action-horizon-99", "new", "06_eval.py", cfg(action_horizon=99), EV, "config.action_horizon is 99"),
@@ -682,7 +777,7 @@ CASES = [
     ("n-06-ema-key-missing", "new", "06_eval.py", drop_ema_key, EV, "policy.pt is not a checkpoint of 05"),
     ("n-06-obs-norm-short", "new", "06_eval.py", short_obs_norm, EV, "obs_norm.scale is not"),
     ("n-06-policy-is-bed-pt", "new", "06_eval.py", bed_pt_as_policy, ["--policy", "p2.pt", "--out", "e.json"],
-     "p2.pt: meta is None"),
+     "p2.pt lacks keys ['meta', 'obs_norm', 'act_norm', 'ema_state_dict']"),
     ("n-06-video-txt", "new", "06_eval.py", nothing, [*EVD, "--video", "v.txt"], "the video is a GIF"),
     ("n-06-obs-dim-not-the-env", "new", "06_eval.py", widen_obs, EVD, "observation dims but the environment gives"),
     ("n-06-summarize-empty", "new", "06_eval.py", lambda ws: sub(ws, "empty"), ["--summarize", "empty",
@@ -693,7 +788,7 @@ CASES = [
     ("n-06-summarize-success-1.5", "new", "06_eval.py", eval_field(full_task_success=1.5), SUM,
      "full_task_success is 1.5"),
     ("n-06-summarize-no-method", "new", "06_eval.py", eval_field(mask_method=DROP), SUM,
-     "is not an evaluation of 06_eval.py"),
+     "results/eval_gib_s0.json lacks keys ['mask_method']"),
     ("n-06-episodes-word", "new", "06_eval.py", nothing, [*EV, "--episodes", "ten"], "invalid int value: 'ten'"),
     ("n-01-config-bogus", "new", "01_collect.py", nothing, ["--config", "bogus", "--out", "d.hdf5", "--figures", ""],
      "invalid choice: 'bogus'"),

@@ -81,7 +81,7 @@ def test_summarize_refuses_a_malformed_detection_json(score, tmp_path):
     for bad in ("{}", "[1, 2]", '{"rho": 1, "auroc": 0.5, "precision_at_rho": null, "recall_at_rho": 0, '
                                 '"n_removed": 0, "n_labelled": 3, "n_bad": 1, "recall_per_error_kind": [1]}'):
         (tmp_path / "detect_gib.json").write_text(bad)
-        with pytest.raises(UserError, match="detect_gib.json: not a detection JSON"):
+        with pytest.raises(UserError, match=r"detect_gib.json( lacks keys| is not a detection JSON|: recall_per_error_kind is \[1\], expected a mapping)"):
             score.main(score.build_parser().parse_args(["--summarize", str(tmp_path)]))
     assert not (tmp_path / "detection.md").exists()
 

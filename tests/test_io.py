@@ -20,14 +20,16 @@ def test_atomic_write_keeps_old_file_on_crash(tmp_path):
 
 
 def test_load_npz_errors_name_file_and_fix(tmp_path):
+    from gib.schema import BED, load_npz_as
+
     with pytest.raises(io.UserError, match=r"bed\.npz not found: run 02_bed\.py first"):
-        io.load_npz(tmp_path / "bed.npz", "02_bed.py")
+        load_npz_as(BED, tmp_path / "bed.npz", "02_bed.py")
     io.save_npz(tmp_path / "bed.npz", w=np.ones(2))
-    with pytest.raises(io.UserError, match=r"lacks keys \['z'\]"):
-        io.load_npz(tmp_path / "bed.npz", "02_bed.py", keys=["w", "z"])
+    with pytest.raises(io.UserError, match=r"lacks keys \['demo_names', 'w_binary', 'z', 'episode_ends'\]"):
+        load_npz_as(BED, tmp_path / "bed.npz", "02_bed.py")
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(io.UserError, match="not a readable"):
-        io.load_npz(tmp_path / "junk.npz", "02_bed.py")
+        load_npz_as(BED, tmp_path / "junk.npz", "02_bed.py")
 
 
 def test_run_cli_prints_one_line_and_exits_2(capsys):
@@ -147,17 +149,20 @@ def test_a_detection_summary_refuses_nan_and_keeps_the_old_one(tmp_path, stage):
     (d / "detect_gib.json").write_text('{"rho": 3, "auroc": NaN, "precision_at_rho": 0.5, "recall_at_rho": 0.5, '
                                        '"n_removed": 3, "n_labelled": 9, "n_bad": 4, "recall_per_error_kind": {}}')
     (d / "detection.md").write_text("the old table\n")
-    with pytest.raises(io.UserError, match="detect_gib.json: not a detection JSON .*NaN is not a finite number"):
+    with pytest.raises(io.UserError, match="detect_gib.json is not a detection JSON .*NaN is not a finite number"):
         score.main(score.build_parser().parse_args(["--summarize", str(d)]))
     (d / "detect_gib.json").write_text('{"rho": "five", "auroc": 0.9, "precision_at_rho": 0.5, "recall_at_rho": 0.5, '
                                        '"n_removed": 3, "n_labelled": 9, "n_bad": 4, "recall_per_error_kind": {}}')
-    with pytest.raises(io.UserError, match="rho is 'five', not a count"):
+    with pytest.raises(io.UserError, match="rho is 'five', expected an integer"):
         score.main(score.build_parser().parse_args(["--summarize", str(d)]))
     assert (d / "detection.md").read_text() == "the old table\n"
 
 
-def test_check_field_types_shapes_ranges_and_finiteness():
-    cf = io.check_field
+def test_check_value_types_shapes_ranges_and_finiteness():
+    from gib.schema import Field, check_value
+
+    def cf(value, where, kind, lo=None, hi=None, shape=None, choices=None, fix=""):
+        return check_value(Field(kind, shape, lo, hi, choices=choices), value, where, fix)
     assert cf(np.int64(3), "f.npz: rho", "int", 0) == 3 and isinstance(cf(np.array(3), "x", "int"), int)
     assert cf(np.array("gib"), "f.npz: method", "str") == "gib"
     assert cf(0.5, "x", "real", 0, 1) == 0.5
@@ -172,9 +177,9 @@ def test_check_field_types_shapes_ranges_and_finiteness():
         ("x", "str", {"choices": ("a", "b")}, r"expected a string among \['a', 'b'\]"),
         ([], "dict", {}, r"is \[\], expected a mapping"),
         (["a", 1], "str_list", {}, r"expected a list of strings"),
-        (np.array([b"x"]), "array", {"shape": (1,)}, r"expected numbers of shape \(1\)"),
-        (np.zeros(3), "array", {"shape": (4,)}, r"expected numbers of shape \(4\)"),
-        (np.array([0.5, np.inf]), "array", {"shape": (None,)}, r"expected finite numbers of shape \(n\)"),
+        (np.array([b"x"]), "array", {"shape": (1,)}, r"expected numbers of shape \(1,\)"),
+        (np.zeros(3), "array", {"shape": (4,)}, r"expected numbers of shape \(4,\)"),
+        (np.array([0.5, np.inf]), "array", {"shape": (None,)}, r"has 1 NaN/Inf value among 2, expected finite numbers of shape \(n,\)"),
         (np.array([0.5, 2.0]), "array", {"shape": (2,), "lo": 0, "hi": 1}, r"in \[0, 1\]"),
     ]:
         with pytest.raises(io.UserError, match=msg):
@@ -189,7 +194,7 @@ def test_load_mask_checks_every_field(tmp_path):
     m = io.load_mask(tmp_path / "m.npz")
     assert m["method"] == "gib" and m["rho"] == 1 and m["demo_names"] == ["demo_0", "demo_1"]
     for key, value, msg in [("step_weight", np.array([1, 1, 1, 1, 1e30]), "step_weight"),
-                            ("step_weight", np.ones(4), r"shape \(5\)"),
+                            ("step_weight", np.ones(4), r"4 steps do not match episode_ends, which end at 5"),
                             ("episode_ends", np.array([5, 2]), "increasing"),
                             ("rho", np.array("five"), "rho is 'five'"),
                             ("method", np.array(5), "method is 5"),

@@ -427,7 +427,7 @@ def test_summary_and_sweep_errors(stage, tmp_path):
         ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "empty")]))
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "eval_x_s0.json").write_text("{\"seed\": 0}")
-    with pytest.raises(UserError, match="not an evaluation"):
+    with pytest.raises(UserError, match=r"eval_x_s0.json lacks keys \['subtask_success'.*\(an evaluation of 06_eval.py\)"):
         ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "bad"), "--figure", str(tmp_path / "f.png")]))
     with pytest.raises(UserError, match="give one of"):
         ev.main(ev.build_parser().parse_args(["--summarize", str(tmp_path / "bad"), "--rho-sweep", str(tmp_path)]))

@@ -617,11 +617,11 @@ def test_malformed_fields_of_segments_and_bed_are_one_line_errors(score, pipelin
     """k = "three" in segments.npz or a 1-D z in bed.npz: a one-line error naming the file and field, no mask."""
     seg, bed = dict(np.load(pipeline["seg"])), dict(np.load(pipeline["bed"]))
     save_npz(pipeline["seg"], **{**seg, "k": np.array("three")})
-    with pytest.raises(UserError, match="seg.npz: k must be a positive integer"):
+    with pytest.raises(UserError, match="seg.npz: k is 'three', expected an integer"):
         run(score, pipeline, "all", 0)
     save_npz(pipeline["seg"], **seg)
     save_npz(pipeline["bed"], **{**bed, "z": bed["z"][:, 0]})
-    with pytest.raises(UserError, match="bed.npz: z must be .steps, latent size. floats"):
+    with pytest.raises(UserError, match=r"bed.npz: z is an array of shape \(\d+,\) and type float32, expected numbers of shape \(steps, latent >= 1\)"):
         run(score, pipeline, "all", 0)
     assert not (pipeline["tmp"] / "mask_all.npz").exists()
 
