@@ -430,8 +430,13 @@ def load_policy(path, device="cpu"):
         warnings.filterwarnings("ignore", message=".*pickle protocol.*", category=UserWarning)
         ck = torch.load(path, map_location="cpu", weights_only=True)
     check_checkpoint(ck, path)
+    from gib.schema import check_weights_fit
+
     cfg = PolicyConfig.from_dict(ck["config"])
-    pol = DiffusionPolicy(cfg, Normalizer.from_state_dict(ck["obs_norm"]), Normalizer.from_state_dict(ck["act_norm"]))
+    obs_norm, act_norm = Normalizer.from_state_dict(ck["obs_norm"]), Normalizer.from_state_dict(ck["act_norm"])
+    check_weights_fit(lambda: DiffusionPolicy(cfg, obs_norm, act_norm).net, ck["ema_state_dict"], str(path),
+                      "retrain it with 05_train_policy.py")
+    pol = DiffusionPolicy(cfg, obs_norm, act_norm)
     pol.net.load_state_dict(ck["ema_state_dict"])
     return pol.to(device).eval(), ck["meta"]
 

@@ -67,9 +67,8 @@ def load_detect_report(path, method: str, need=()) -> dict:
     mask_path = path.parent / Path(r.get("mask") or f"mask_{method}.npz").name
     if "beta_sha256" in r and mask_path.is_file():
         try:
-            with np.load(mask_path, allow_pickle=False) as z:
-                same = beta_digest(z["beta"]) == r["beta_sha256"]
-        except (OSError, ValueError, KeyError):
+            same = beta_digest(load_mask(mask_path)["beta"]) == r["beta_sha256"]
+        except UserError:
             same = False
         if not same:
             raise UserError(f"{path} does not describe {mask_path} (another run's beta): {fix}")
@@ -80,18 +79,18 @@ def _refuse_constant(name):
     raise ValueError(f"{name} is not a finite number")
 
 
-def read_json(path):
-    """json.loads of a file, refusing NaN and Infinity (which Python's json accepts by default) and a nesting too
-    deep for the parser (a ValueError, not a RecursionError)."""
+def parse_json(text: str):
+    """json.loads, refusing NaN and Infinity (which Python's json accepts by default) and a nesting too deep for
+    the parser (a ValueError, not a RecursionError)."""
     try:
-        return json.loads(Path(path).read_text(), parse_constant=_refuse_constant)
+        return json.loads(text, parse_constant=_refuse_constant)
     except RecursionError:
         raise ValueError("nested too deep to be one of this project's JSON files") from None
 
 
-def is_number(v) -> bool:
-    """A finite int or float, not a bool."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+def read_json(path):
+    """parse_json of a file's UTF-8 text."""
+    return parse_json(Path(path).read_text(encoding="utf-8-sig"))
 
 
 def is_lay(operator) -> bool:
@@ -189,7 +188,8 @@ def check_range(flag: str, value, lo=None, hi=None, lo_open=False, hi_open=False
     finite (NaN compares false with every bound, so it would pass a bare comparison).
     """
     name = flag if flag.startswith("-") else "--" + flag.replace("_", "-")
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and (isinstance(value, numbers.Integral)
+                                                                           or math.isfinite(value))
     if ok and lo is not None:
         ok = value > lo if lo_open else value >= lo
     if ok and hi is not None:
@@ -200,8 +200,6 @@ def check_range(flag: str, value, lo=None, hi=None, lo_open=False, hi_open=False
         rng = f"{left}{'-inf' if lo is None else _num(lo)}, {'inf' if hi is None else _num(hi)}{right}"
         raise UserError(f"{name} {value} must be in {rng}" + (f" ({what})" if what else ""))
     return value
-
-
 
 
 def load_mask(path) -> dict:
@@ -277,7 +275,7 @@ def _non_finite(x):
     if isinstance(x, bool) or x is None:
         return 0
     if isinstance(x, numbers.Real):
-        return 0 if math.isfinite(x) else 1
+        return 0 if isinstance(x, numbers.Integral) or math.isfinite(x) else 1
     if isinstance(x, np.ndarray):
         if x.dtype.kind in "fc":
             return int(x.size - np.count_nonzero(np.isfinite(x)))
@@ -518,6 +516,8 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
 def _read_demos(p, f, obs_keys, made_by):
     from gib.schema import DEMO, DEMOS_DATA, check_attrs, check_h5, read_dataset
 
+    SIGNAL = DEMO.fields["datagen_info"].fields.fields["subtask_term_signals"].fields.fields["*"]
+
     names = _demo_names(p, f, made_by)
     data = f["data"]
     dims = {}
@@ -545,8 +545,10 @@ def _read_demos(p, f, obs_keys, made_by):
             actions=read_dataset(DEMO.fields["actions"], g["actions"], f"{p}: data/{n}/actions", fix, at).astype(np.float32),
             obs={key: read_dataset(DEMO.fields["obs"].fields.fields.get(key, DEMO.fields["obs"].fields.fields["*"]),
                                    g["obs"][key], f"{p}: data/{n}/obs/{key}", fix, at) for key in keys},
-            signals={s: sg[s][()] for s in sg.keys()},
-            states=g["states"][()] if "states" in g else None,
+            signals={s: read_dataset(SIGNAL, sg[s], f"{p}: data/{n}/datagen_info/subtask_term_signals/{s}", fix, at)
+                     for s in sg.keys()},
+            states=read_dataset(DEMO.fields["states"], g["states"], f"{p}: data/{n}/states", fix, at)
+            if "states" in g else None,
             operator=attrs["operator"], seed=attrs["seed"],
             gt_subtask_good=attrs["gt_subtask_good"], gt_errors=attrs["gt_errors"],
             gt_recoveries=attrs["gt_recoveries"]))   # labels (issue #36): for measuring only
@@ -605,12 +607,6 @@ def describe_keys(keys, left_out) -> str:
     """One line for a stage's log: which obs keys it uses and which it leaves out, and why."""
     out = "; left out: " + ", ".join(f"{k} ({w})" for k, w in left_out.items()) if left_out else "; none left out"
     return f"low-dim obs used: {' '.join(keys)}{out}"
-
-
-def _attr_str(v):
-    if v is None:
-        return None
-    return v.decode() if isinstance(v, bytes) else str(v)
 
 
 # ----------------------------------------------------------------------------

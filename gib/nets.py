@@ -237,12 +237,10 @@ def encoder_checkpoint(encoder: Encoder, standardiser: Standardiser, extra=None)
 
 
 def bed_npz_run_id(npz_path):
-    """The run id of a 02_bed.py bed.npz (None if it has none); reads only that entry."""
-    try:
-        with np.load(npz_path, allow_pickle=False) as f:
-            return str(f["run_id"]) if "run_id" in f.files else None
-    except Exception:
-        raise UserError(f"{npz_path} is not a readable .npz: rerun 02_bed.py") from None
+    """The run id of a 02_bed.py bed.npz (None if it has none), the file read through its schema."""
+    from gib.schema import BED, load_npz_as
+
+    return load_npz_as(BED, npz_path, "02_bed.py")["run_id"]
 
 
 def check_bed_pair(npz_path, npz_run_id, ck_run_id, pt_path):
@@ -280,14 +278,20 @@ def load_bed_encoder(path="data/bed.pt") -> BedEncoder:
     the two must carry the same run id (see check_bed_pair)."""
     p = require_file(path, "02_bed.py")
     ck = _load_ck(p, require=("config", "encoder"))
+    from gib.schema import check_weights_fit
+
+    check_weights_fit(lambda: Encoder(ck["config"]), ck["encoder"], str(p), "rerun 02_bed.py")
+    stats = ck["standardiser"] if ck["standardiser"] is not None else ck["normaliser"]   # the old name
+    if stats is None:
+        raise UserError(f"{p} lacks its standardiser (a BED checkpoint of 02_bed.py): rerun 02_bed.py")
     try:
         enc = Encoder(ck["config"])
         enc.load_state_dict(ck["encoder"])
-        stats = ck["standardiser"] if ck["standardiser"] is not None else ck["normaliser"]   # the old name
-    except (KeyError, RuntimeError, EOFError, TypeError) as e:
+        standardiser = Standardiser(stats)
+    except Exception as e:   # a config or standardiser of another shape than 02 writes
         raise UserError(f"{p} is not a BED checkpoint ({e.__class__.__name__}): rerun 02_bed.py") from None
     npz = p.with_suffix(".npz")
     if npz.is_file():
         check_bed_pair(npz, bed_npz_run_id(npz), ck.get("run_id"), p)
     require_finite(ck["encoder"], str(p), "rerun 02_bed.py")
-    return BedEncoder(enc, Standardiser(stats))
+    return BedEncoder(enc, standardiser)

@@ -20,6 +20,7 @@ call these; a new field is added here, not checked by hand where it is used.
 """
 from __future__ import annotations
 
+import copy
 import json
 import math
 import numbers
@@ -30,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from gib.io import OBS_WIDTHS, UserError, read_json
+from gib.io import OBS_WIDTHS, UserError, _num, _refuse_constant, parse_json
 
 MAX_DATASET_BYTES = 2**33   # 8 GiB: a declared shape beyond it is a lie or a mistake, refused before any read
 MAX_TEXT_BYTES = 2**26      # 64 MiB: far beyond any JSON or CSV this project writes or reads
@@ -78,10 +79,6 @@ def _shown(v) -> str:
     return repr(v.tolist() if isinstance(v, np.ndarray) else v)[:60]
 
 
-def _num(x) -> str:
-    return f"{x:g}" if isinstance(x, float) else str(x)
-
-
 def _range(f: Field) -> str:
     if f.lo is None and f.hi is None:
         return ""
@@ -120,6 +117,10 @@ def _bind_shape(spec, shape, dims) -> bool:
     return True
 
 
+def _dtype_word(kinds: str) -> str:
+    return "floats" if kinds == "f" else "integers" if set(kinds) <= set("iub") else "numbers"
+
+
 def _fail(label, value, expected, fix):
     raise UserError(f"{label} is {_shown(value)}, expected {expected}" + (f": {fix}" if fix else ""))
 
@@ -145,7 +146,7 @@ def check_value(f: Field, v, label: str, fix: str = "", dims: dict | None = None
             dims[f.dim] = v
         return v
     if f.kind == "real":
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or not _in(f, v):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not _finite(v) or not _in(f, v):
             _fail(label, v, "a finite number" + rng, fix)
         return float(v)
     if f.kind == "str":
@@ -169,7 +170,7 @@ def check_value(f: Field, v, label: str, fix: str = "", dims: dict | None = None
         ok = isinstance(v, (list, tuple)) and all(
             isinstance(x, str) if f.kind == "str_list" else
             (not isinstance(x, bool) and isinstance(x, numbers.Integral if f.kind == "int_list" else numbers.Real)
-             and math.isfinite(x) and _in(f, x)) for x in v)
+             and _finite(x) and _in(f, x)) for x in v)
         if not ok or (f.choices is not None and not all(x in f.choices for x in v)) or (
                 f.shape is not None and not _bind_shape(f.shape, (len(v),), dims)):
             n = "" if f.shape is None else f"{_shape_text(f.shape, dims)[1:-2]} "
@@ -177,8 +178,11 @@ def check_value(f: Field, v, label: str, fix: str = "", dims: dict | None = None
                   + (f" among {list(f.choices)}" if f.choices is not None else ""), fix)
         return list(v)
     if f.kind in ("array", "strings"):
-        a = v if isinstance(v, np.ndarray) else np.asarray(v) if isinstance(v, (list, tuple, numbers.Number)) else None
-        what = ("strings" if f.kind == "strings" else "numbers") + (
+        try:
+            a = v if isinstance(v, np.ndarray) else np.asarray(v) if isinstance(v, (list, tuple, numbers.Number)) else None
+        except ValueError:   # a ragged list
+            a = None
+        what = ("strings" if f.kind == "strings" else _dtype_word(f.dtype)) + (
             f" of shape {_shape_text(f.shape, dims)}" if f.shape is not None else "") + rng
         kinds = "U" if f.kind == "strings" else f.dtype
         if a is None or a.dtype.kind not in kinds or (f.shape is not None and not _bind_shape(f.shape, a.shape, dims)):
@@ -196,7 +200,7 @@ def check_value(f: Field, v, label: str, fix: str = "", dims: dict | None = None
     if f.kind == "tensor":
         import torch
 
-        if not (isinstance(v, torch.Tensor) and v.is_floating_point()
+        if not (isinstance(v, torch.Tensor) and v.layout == torch.strided and v.is_floating_point()
                 and (f.shape is None or _bind_shape(f.shape, tuple(v.shape), dims))):
             want = f" of shape {_shape_text(f.shape, dims)}" if f.shape is not None else ""
             raise UserError(f"{label} is not {want and 'floats' + want or 'a float tensor'}: {fix}")
@@ -204,15 +208,25 @@ def check_value(f: Field, v, label: str, fix: str = "", dims: dict | None = None
             raise UserError(f"{label} holds NaN/Inf: {fix}")
         return v
     if f.kind == "json":
-        raw = v.decode() if isinstance(v, bytes) else v
+        try:
+            raw = v.decode() if isinstance(v, bytes) else v
+        except UnicodeDecodeError:
+            raise UserError(f"{label} is not UTF-8 text: {fix}") from None
         if not isinstance(raw, str):
             _fail(label, v, "JSON text", fix)
         try:
-            parsed = json.loads(raw)
-        except (json.JSONDecodeError, RecursionError):
+            parsed = json.loads(raw, parse_constant=_refuse_constant)
+        except (ValueError, RecursionError):
             raise UserError(f"{label} is not JSON ({raw[:40]!r}): {fix}") from None
         return check_value(f.inner, parsed, label, fix, dims)
     raise ValueError(f.kind)   # pragma: no cover
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:   # an integer too large for a float (a JSON number of 400 digits)
+        return False
 
 
 def _in(f: Field, x) -> bool:
@@ -233,7 +247,7 @@ def check(schema: Schema, rec, where, dims: dict | None = None, fix: str | None 
         raise UserError(f"{where} lacks keys {missing} ({schema.name}): {fix}")
     out = {}
     for k, f in schema.fields.items():
-        out[k] = check_value(f, rec[k], f"{where}{sep}{k}", fix, dims) if k in rec else f.default
+        out[k] = check_value(f, rec[k], f"{where}{sep}{k}", fix, dims) if k in rec else copy.deepcopy(f.default)
     for rule in schema.rules:
         problem = rule(out, {**(context or {}), "dims": dims})
         if problem:
@@ -263,16 +277,23 @@ def _declared_bytes(shape, dtype) -> float:
 
 def load_npz_as(schema: Schema, path, made_by: str, dims=None, context=None, require=()) -> dict:
     """An .npz artifact through its schema. Each member's declared shape is bounded before any is read; the
-    file must be an .npz without pickles. Returns the checked fields (and any other members, unread)."""
+    file must be an .npz without pickles. Returns the checked fields and its other members as they are."""
     from gib.io import require_file
 
     p = require_file(path, made_by)
     try:
         declared = npz_declared(p)
         for key, (shape, dtype) in declared.items():
+            if dtype.hasobject:
+                raise UserError(f"{p}: {key} holds Python objects (a pickle), not an array: not {schema.name}: "
+                                f"rerun {made_by}")
             if _declared_bytes(shape, dtype) > MAX_DATASET_BYTES:
                 raise UserError(f"{p}: {key} declares shape {shape} ({dtype}), over {MAX_DATASET_BYTES >> 30} GiB: "
                                 f"not {schema.name}: rerun {made_by}")
+        total = sum(_declared_bytes(*v) for v in declared.values())
+        if total > MAX_DATASET_BYTES:
+            raise UserError(f"{p}: its members declare {total / 2**30:.0f} GiB in all, over {MAX_DATASET_BYTES >> 30} "
+                            f"GiB: not {schema.name}: rerun {made_by}")
         with np.load(p, allow_pickle=False) as f:
             rec = {k: f[k] for k in f.files}
     except UserError:
@@ -295,14 +316,32 @@ def read_text(path, what: str, fix: str) -> str:
 def load_json_as(schema: Schema, path, require=(), fix=None, context=None) -> dict:
     """A JSON artifact through its schema (NaN, Infinity and a too-deep nesting refused, size bounded)."""
     fix = schema.fix if fix is None else fix
-    read_text(path, schema.name, fix)   # the size bound and the encoding
+    text = read_text(path, schema.name, fix)   # the size bound and the encoding
     try:
-        r = read_json(path)
-    except (OSError, ValueError, UnicodeDecodeError) as e:
+        r = parse_json(text)
+    except ValueError as e:
         raise UserError(f"{path} is not {schema.name} ({e.__class__.__name__}: {str(e)[:60]}): {fix}") from None
     if not isinstance(r, dict):
         raise UserError(f"{path} is not {schema.name} (a JSON object): {fix}")
     return {**r, **check(schema, r, str(path), fix=fix, context=context, require=require)}
+
+
+def check_weights_fit(build, state_dict, label: str, fix: str) -> None:
+    """A checkpoint's weights against the network its config builds, built on torch's meta device (no memory):
+    the same names and shapes. A config that would build a huge network, or another one than its weights, is
+    refused before anything is allocated."""
+    import torch
+
+    try:
+        with torch.device("meta"):
+            want = {k: tuple(v.shape) for k, v in build().state_dict().items()}
+    except Exception as e:   # a config no network can be built from
+        raise UserError(f"{label}: its config builds no network ({e.__class__.__name__}: {str(e)[:60]}): {fix}") from None
+    have = {k: tuple(v.shape) for k, v in state_dict.items() if isinstance(v, torch.Tensor)}
+    if want != have:
+        odd = sorted(set(want) ^ set(have)) or [k for k in want if want[k] != have[k]]
+        raise UserError(f"{label}: its weights do not fit the network its config builds ({odd[0]}: "
+                        f"{have.get(odd[0], 'none')} in the file, {want.get(odd[0], 'none')} from the config): {fix}")
 
 
 # ----------------------------------------------------------------------------
@@ -325,6 +364,8 @@ def check_h5(schema: Schema, g, p, where: str, dims: dict, layout: str = "robomi
             raise UserError(f"{p}: {where}/{key} is a link ({type(link).__name__}), not data: store the array itself")
         f = schema.fields.get(key, schema.fields.get("*"))
         item = g[key]
+        if not isinstance(item, (h5py.Group, h5py.Dataset)):
+            raise UserError(f"{p}: {where}/{key} is a {type(item).__name__}, not data ({layout})")
         is_group = isinstance(item, h5py.Group)
         if f is not None and f.kind in ("group", "dataset") and is_group != (f.kind == "group"):
             raise UserError(f"{p}: {where}/{key} is a {'group' if is_group else 'dataset'}, expected a {f.kind} "
@@ -360,7 +401,9 @@ def check_attrs(schema: Schema, attrs, p, where, dims) -> dict:
     out = {}
     for key, f in schema.attrs.items():
         if key not in attrs:
-            out[key] = f.default
+            if not f.optional:
+                raise UserError(f"{p}: {where} lacks the attribute {key!r} ({schema.name}): {schema.fix}")
+            out[key] = copy.deepcopy(f.default)
             continue
         v = attrs[key]
         if f.kind == "str" and isinstance(v, bytes):
@@ -374,9 +417,10 @@ def check_attrs(schema: Schema, attrs, p, where, dims) -> dict:
 
 
 def read_dataset(f: Field, ds, label, fix, dims):
-    """A dataset's data, read, then checked against its field (finiteness, range)."""
-    return check_value(f if f.kind != "dataset" else Field("array", f.shape, f.lo, f.hi, f.dtype, finite=f.finite),
-                       ds[()], label, fix, dims)
+    """A dataset's data, read, then checked against its field: numbers (whatever else the layout allows there),
+    finite, in range."""
+    numbers_only = "".join(c for c in f.dtype if c in "iufb")
+    return check_value(Field("array", f.shape, f.lo, f.hi, numbers_only, finite=f.finite), ds[()], label, fix, dims)
 
 
 def check_h5_values(schema: Schema, g, p, where: str, fix: str) -> None:
@@ -403,6 +447,25 @@ def check_h5_values(schema: Schema, g, p, where: str, fix: str) -> None:
 # ----------------------------------------------------------------------------
 # 03's --bounds CSV: the boundaries a user already has
 # ----------------------------------------------------------------------------
+def _int_or_text(v: str):
+    try:
+        return int(v)
+    except ValueError:
+        return v
+
+
+def _inside(r, c):
+    T = c["lengths"].get(r["demo"])
+    if T is not None and not r["start"] <= r["end"] <= T:
+        return f"[{r['start']}, {r['end']}) is not inside {r['demo']}'s {T} steps"
+    return None
+
+
+BOUNDS_ROW = Schema("a row of demo,subtask,start,end", "", {
+    "demo": Field("str"), "subtask": Field("str"), "start": Field("int", lo=0), "end": Field("int", lo=0),
+}, rules=(_inside,))
+
+
 def read_bounds_csv(path, names, lengths, subtask_names) -> np.ndarray:
     """bounds (N, k, 2) from a CSV with the header `demo,subtask,start,end`, one row per (demo, subtask):
     start and end are steps [start, end) inside the demo. A subtask without a row is absent
@@ -423,6 +486,9 @@ def read_bounds_csv(path, names, lengths, subtask_names) -> np.ndarray:
         if len(row) != 4:
             raise UserError(f"{where}: {len(row)} fields, expected 4 (demo,subtask,start,end)")
         demo, sub, a, b = (c.strip() for c in row)
+        r = check(BOUNDS_ROW, dict(demo=demo, subtask=sub, start=_int_or_text(a), end=_int_or_text(b)), where,
+                  fix="steps are integers [start, end) inside the demo", context=dict(lengths=dict(zip(names, lengths))))
+        a, b = r["start"], r["end"]
         if demo not in index:
             raise UserError(f"{where}: demo {demo!r} is not in the HDF5 (its demos: {names[0]} ...)")
         if sub not in col:
@@ -430,13 +496,7 @@ def read_bounds_csv(path, names, lengths, subtask_names) -> np.ndarray:
         if (demo, sub) in seen:
             raise UserError(f"{where}: {demo} {sub} is given twice")
         seen.add((demo, sub))
-        try:
-            a, b = int(a), int(b)
-        except ValueError:
-            raise UserError(f"{where}: start and end must be integers, not {a!r}, {b!r}") from None
         i = index[demo]
-        if not 0 <= a <= b <= lengths[i]:
-            raise UserError(f"{where}: [{a}, {b}) is not inside {demo}'s {lengths[i]} steps")
         bounds[i, col[sub]] = (a, b)
     missing = [n for i, n in enumerate(names) if not any((n, s) in seen for s in subtask_names)]
     if missing:
@@ -449,7 +509,7 @@ def read_bounds_csv(path, names, lengths, subtask_names) -> np.ndarray:
 # ----------------------------------------------------------------------------
 def _increasing_ends(r, c):
     ends = r["episode_ends"]
-    if np.any(np.diff(ends) < 1):
+    if np.any(np.diff(ends.astype(np.int64)) < 1):
         return "episode_ends must be increasing integers (one per demo)"
     steps = c["dims"].get("steps")
     if steps is not None and steps != (int(ends[-1]) if len(ends) else 0):
@@ -467,7 +527,7 @@ MASK = Schema("a mask of 04_score.py", "rerun 04_score.py", {
     "scoring": Field("str", optional=True, default=""),
     "variant": Field("str", optional=True, default=""),              # the settings that differ from 04's default
     "scores": Field("array", ("N", "k"), dtype="f", optional=True, finite=False),   # NaN: an absent subtask
-}, rules=(_increasing_ends,))
+}, rules=(_increasing_ends, lambda r, c: None if np.isin(r["beta"], (0, 1)).all() else "beta must be 0 or 1"))
 
 BED = Schema("a BED run of 02_bed.py", "rerun 02_bed.py", {
     "demo_names": Field("strings", ("N",)),
@@ -483,6 +543,8 @@ def _tiles(r, c):
     B, lengths, names = r["bounds"], c.get("lengths"), c.get("names") or []
     if lengths is None:
         return None
+    if len(B) != len(lengths):
+        return f"bounds describe {len(B)} demos, the HDF5 holds {len(lengths)}"
     for i, b in enumerate(B):
         if b[0, 0] != 0 or b[-1, 1] != lengths[i] or np.any(b[1:, 0] != b[:-1, 1]) or np.any(b[:, 1] < b[:, 0]):
             return f"the subtasks of {names[i] if i < len(names) else i} do not tile its {lengths[i]} steps (bounds {b.tolist()})"
@@ -578,18 +640,19 @@ BED_CHECKPOINT = Schema("a BED checkpoint of 02_bed.py", "rerun 02_bed.py", {
 
 # A robomimic HDF5 (README "Artifact contract"): data/demo_<n>, each a group of one demo's arrays.
 _DEMO_FIX = "repair that demo or rerun 01_collect.py"
-_T = Field("dataset", ("T", "..."), dtype="iufb")
+_ANY_T = Field("dataset", ("T", "..."), dtype="iufbSUO")
 DEMOS_DATA = Schema("a robomimic data group", "rerun 01_collect.py", attrs={
     "subtask_names": Field("json", inner=Field("str_list", ("k+",)), optional=True),
-    "env_args": Field("json", inner=Field("dict"), optional=True, default={}),
+    "env_args": Field("json", optional=True, default={}, inner=Field("dict", fields=Schema("env_args", "rerun 01_collect.py", {
+        "env_name": Field("str", optional=True), "env_kwargs": Field("dict", optional=True, default={})}))),
 })
 DEMO = Schema("a demo's arrays", _DEMO_FIX, {
     "actions": Field("dataset", ("T+", "A+"), dtype="iuf"),
     "obs": Field("group", fields=Schema("a demo's observations", _DEMO_FIX, {
         # the row widths robomimic's layout fixes for these keys, wherever they appear
-        **{key: Field("dataset", ("T", w), optional=True) for key, w in OBS_WIDTHS.items()}, "*": _T})),
-    "next_obs": Field("group", optional=True, fields=Schema("a demo's next observations", _DEMO_FIX, {
-        "*": Field("dataset", dtype="iufb")})),
+        # any other key: any dtype (a string key is left out of the low-dim obs, or refused where it is asked for)
+        **{key: Field("dataset", ("T", w), optional=True) for key, w in OBS_WIDTHS.items()}, "*": _ANY_T})),
+    "next_obs": Field("group", optional=True, fields=Schema("a demo's next observations", _DEMO_FIX, {"*": _ANY_T})),
     "states": Field("dataset", ("T", "..."), dtype="iuf", optional=True),
     "rewards": Field("dataset", ("T",), dtype="iufb", optional=True),
     "dones": Field("dataset", ("T",), dtype="iufb", optional=True),
@@ -605,6 +668,7 @@ DEMO = Schema("a demo's arrays", _DEMO_FIX, {
     # 01's recoveries ([[kind, error step, recovery step]], issue #36): labels, for measuring only
     "gt_recoveries": Field("json", inner=Field("list", each=Field("list")), optional=True),
 }, rules=(lambda r, c: None if r["gt_recoveries"] is None or all(
-    len(x) == 3 and isinstance(x[0], str) and all(isinstance(s, int) and not isinstance(s, bool)
-                                                 and 0 <= s <= c["dims"]["T"] for s in x[1:]) for x in r["gt_recoveries"])
-    else f"attrs['gt_recoveries'] must list [error kind, error step, recovery step] with steps in [0, {c['dims']['T']}]",))
+    len(x) == 3 and isinstance(x[0], str) and all(isinstance(s, int) and not isinstance(s, bool) for s in x[1:])
+    and 0 <= x[1] <= x[2] <= c["dims"]["T"] for x in r["gt_recoveries"])
+    else f"attrs['gt_recoveries'] must list [error kind, error step, recovery step] with 0 <= error step <= recovery "
+         f"step <= {c['dims']['T']}",))

@@ -531,7 +531,7 @@ CASES = [
     ("5-03-eef-pos-2-columns", "5", "03_segment.py", eef_two_columns, [*D, "--out", "seg.npz", "--figure", ""],
      "robot0_eef_pos has rows of shape (2,), expected (3,)"),
     ("5-04-segments-k-string", "5", "04_score.py", seg_k_string, [*SCORE, *M2], "seg.npz: k is 'three', expected an integer in [1, inf]"),
-    ("5-04-bed-z-1d", "5", "04_score.py", bed_z_1d, [*SCORE, *M2], "z is an array of shape (5304,) and type float32, expected numbers of shape (steps, latent >= 1)"),
+    ("5-04-bed-z-1d", "5", "04_score.py", bed_z_1d, [*SCORE, *M2], "z is an array of shape (5304,) and type float32, expected floats of shape (steps, latent >= 1)"),
     ("5-05-mask-rho-string", "5", "05_train_policy.py", mask_rho_string, [*TRAIN, "--out", "policy.pt"],
      "mask.npz: rho is 'five', expected an integer"),
     ("5-05-seed-attr-string", "5", "05_train_policy.py", seed_attr_string, [*TRAIN, "--out", "policy.pt"],
@@ -605,7 +605,7 @@ CASES = [
     ("n-04-bounds-past-end", "new", "04_score.py", lambda ws: seg_bounds(ws, lambda b: b + 1000), [*SCORE, *M2],
      "do not tile its"),
     ("n-04-bounds-one-demo-short", "new", "04_score.py", lambda ws: seg_bounds(ws, lambda b: b[:-1]), [*SCORE, *M2],
-     "bounds is an array of shape (8, 3, 2) and type int64, expected numbers of shape (9, 3, 2)"),
+     "bounds is an array of shape (8, 3, 2) and type int64, expected integers of shape (9, 3, 2)"),
     ("n-04-bounds-negative", "new", "04_score.py", lambda ws: seg_bounds(ws, lambda b: b - 5), [*SCORE, *M2],
      "seg.npz: bounds has values in [-5, "),
     ("n-04-bed-no-w", "new", "04_score.py", lambda ws: npz(ws, "bed.npz", w=None), [*SCORE, *M2], "lacks keys ['w']"),
@@ -679,7 +679,7 @@ CASES = [
      ["--learning-curve", "lc", "--out", "lc.png"], "denoiser is ['unet'], expected a string"),
     # (issue #50's class "the export writes first and checks last": now it checks, then writes the mask)
     ("n-04-export-nan-states", "new", "04_score.py", export_nan_states, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
-     "data/demo_1/states holds NaN/Inf"),
+     "data/demo_1/states has 1 NaN/Inf value"),
     ("n-04-export-soft-link", "new", "04_score.py", export_soft_link, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"],
      "data/demo_2/extra is a link (SoftLink), not data"),
     ("n-04-export-beta-nan", "new", "04_score.py", export_beta_nan, [*SCORE, "--method", "all", "--rho", "0", "--out", "m.npz", "--export", "cur.hdf5"], "data/demo_0/beta holds NaN/Inf"),
@@ -774,7 +774,7 @@ CASES = [
      meta(env_args={"env_name": "GiBDrawer", "env_kwargs": {"horizon": "x"}}, name="policy_drawer.pt"), EVD,
      "env_args.env_kwargs.horizon is 'x'"),
     ("n-06-seed-string", "new", "06_eval.py", meta(seed="abc"), EV, "meta.seed is 'abc'"),
-    ("n-06-ema-key-missing", "new", "06_eval.py", drop_ema_key, EV, "policy.pt is not a checkpoint of 05"),
+    ("n-06-ema-key-missing", "new", "06_eval.py", drop_ema_key, EV, "policy.pt: its weights do not fit the network its config builds"),
     ("n-06-obs-norm-short", "new", "06_eval.py", short_obs_norm, EV, "obs_norm.scale is not"),
     ("n-06-policy-is-bed-pt", "new", "06_eval.py", bed_pt_as_policy, ["--policy", "p2.pt", "--out", "e.json"],
      "p2.pt lacks keys ['meta', 'obs_norm', 'act_norm', 'ema_state_dict']"),
@@ -801,6 +801,30 @@ CASES = [
     ("n-01-out-not-hdf5", "new", "01_collect.py", nothing, ["--out", "d.npz", "--figures", ""],
      "end the path in .hdf5"),
 ]
+
+
+# issue #50's classes, each case of them by id (measurements/hostile/hostile.py reports them class by class)
+ISSUE_50 = {
+    "structure taken on trust": [
+        "n-02-obs-is-dataset", "n-02-obs-soft-link", "n-04-obs-external-link", "n-05-huge-declared-shape",
+        "n-05-actions-zero-width", "n-02-actions-is-group", "n-03-next-obs-is-dataset", "n-04-datagen-info-is-dataset",
+        "n-05-demo-is-dataset", "n-02-signal-is-group", "n-04-demo-level-link", "n-03-huge-actions",
+        "n-05-mask-huge-header", "n-04-bed-huge-header", "n-04-seg-huge-header", "n-04-bed-z-zero-width",
+        "n-05-obs-rows-short", "n-02-states-is-group", "n-05-next-obs-external-link"],
+    "the export writes first and checks last": [
+        "n-04-export-nan-states", "n-04-export-soft-link", "n-04-export-beta-nan", "n-04-export-inf-rewards",
+        "n-04-export-beta-above-1", "n-04-export-beta-short", "n-04-export-nan-next-obs", "n-04-export-huge-extra",
+        "n-04-export-compound-dataset"],
+    "reports trust their JSON": [
+        "n-04-summarize-ci-string", "n-04-summarize-scoring-number", "n-04-summarize-deep-json",
+        "n-06-summarize-deep-json", "n-06-lc-denoiser-list", "n-04-summarize-ci-one-value", "n-04-summarize-ci-above-1",
+        "n-06-summarize-variant-number", "n-06-lc-no-denoiser", "n-04-summarize-kind-no-total",
+        "n-04-summarize-kind-negative", "n-04-summarize-n-removed-string", "n-06-summarize-subtask-strings",
+        "n-06-summarize-episodes-0", "n-06-summarize-names-short", "n-06-lc-train-steps-0"],
+    "checkpoint fields": ["n-06-collection-seeds-strings", "n-06-train-flops-string", "n-06-obs-norm-nan"],
+    "flags that size memory or time": ["n-02-latent-dim-huge", "n-02-path-len-huge", "n-04-s2i-steps-huge",
+                                       "n-04-deminf-chunk-huge", "n-06-episodes-huge"],
+}
 
 
 def snapshot(folder: Path) -> dict:

@@ -364,14 +364,14 @@ HUNT_CASES = [
     ("06-inf-obs-normaliser", "06_eval.py", nan_in_obs_norm, ["--policy", "policy.pt", "--out", "e.json"], "NaN/Inf"),
     # malformed files and metadata
     ("04-w-binary-3", "04_score.py", w_binary_out_of_range, [*SCORE, "--rho", "2", "--out", "mask.npz"],
-     "w_binary has values in [0, 3], expected numbers of shape (9,) in [0, 1]"),
+     "w_binary has values in [0, 3], expected integers of shape (9,) in [0, 1]"),
     ("03-demo-1-and-demo-01", "03_segment.py", demo_duplicate_number, [*D, "--out", "seg.npz", "--figure", ""],
      "several demos are numbered 1"),
     ("03-env-args-a-list", "03_segment.py", env_args_not_object, [*D, "--out", "seg.npz", "--figure", ""],
      "data.attrs['env_args'] is [1, 2], expected a mapping (a JSON object)"),
     ("03-gt-errors-not-json", "03_segment.py", gt_errors_not_json, [*D, "--out", "seg.npz", "--figure", ""], "is not JSON"),
     ("03-gt-good-wrong-length", "03_segment.py", gt_good_wrong_length, [*D, "--out", "seg.npz", "--figure", ""],
-     "gt_subtask_good'] is [1, 0], expected numbers of shape (3,)"),
+     "gt_subtask_good'] is [1, 0], expected integers of shape (3,)"),
     ("03-signal-too-short", "03_segment.py", signal_too_short, [*D, "--out", "seg.npz", "--figure", "", "--source", "env"],
      "subtask_term_signals/place has 3 steps but the demo's actions have"),
     ("02-obs-width-differs", "02_bed.py", obs_width_differs, [*D, "--out", "bed.npz", *FAST_BED],
@@ -651,3 +651,14 @@ def test_a_full_disk_is_one_line_and_keeps_the_old_file(tmp_path, monkeypatch):
     with pytest.raises(io.UserError, match=r"no space left to write .*a\.npz \(No space left on device\)"):
         io.save_npz(p, x=np.zeros(3))
     assert p.read_bytes() == old and sorted(x.name for x in tmp_path.iterdir()) == ["a.npz"]
+
+
+def test_issue_50_classes_name_real_cases():
+    """Every case listed under issue #50's classes exists (a renamed case would drop out of the count), no case
+    is listed twice, and the four classes of bad input hold at least the 40 cases the issue asks for."""
+    import hostile_cases
+
+    ids = {c[0] for c in hostile_cases.CASES}
+    listed = [i for v in hostile_cases.ISSUE_50.values() for i in v]
+    assert sorted(set(listed) - ids) == [] and len(listed) == len(set(listed))
+    assert sum(len(v) for k, v in hostile_cases.ISSUE_50.items() if k != "flags that size memory or time") >= 40

@@ -7,11 +7,12 @@ import zipfile
 import h5py
 import numpy as np
 import pytest
+import torch
 
-from gib import io, schema
+from gib import io
 from gib.io import UserError
 from gib.schema import (BED, CHECKPOINT, DEMO, DETECT, EVAL, MASK, SEGMENTS, Field, Schema, check, check_h5,
-                        check_value, load_json_as, load_npz_as, npz_declared)
+                        check_value, load_json_as, load_npz_as, npz_declared, read_bounds_csv)
 
 
 def demo_file(path, T=5, edit=None):
@@ -68,11 +69,11 @@ def _swap(key, as_group):
     (lambda f, g: g["datagen_info/subtask_term_signals"].create_group("place"),
      r"subtask_term_signals/place is a group, expected a dataset"),
     (lambda f, g: g.attrs.__setitem__("gt_subtask_good", np.array([1, 5, 1])), r"gt_subtask_good'\] is \[1, 5, 1\]"),
-    (lambda f, g: g.attrs.__setitem__("gt_subtask_good", np.array([1, 1])), r"expected numbers of shape \(3,\)"),
+    (lambda f, g: g.attrs.__setitem__("gt_subtask_good", np.array([1, 1])), r"expected integers of shape \(3,\)"),
     (lambda f, g: g.attrs.__setitem__("seed", "abc"), r"attrs\['seed'\] is 'abc', expected an integer"),
     (lambda f, g: g.attrs.__setitem__("gt_errors", "[1"), r"attrs\['gt_errors'\] is not JSON"),
     (lambda f, g: g.attrs.__setitem__("gt_recoveries", json.dumps([["missed_grasp", 2, 99]])),
-     r"gt_recoveries'\] must list \[error kind, error step, recovery step\] with steps in \[0, 5\]"),
+     r"gt_recoveries.\] must list \[error kind, error step, recovery step\] with 0 <= error step <= recovery step <= 5"),
 ])
 def test_the_demo_schema_rejects_each_structural_lie(tmp_path, edit, message):
     p = demo_file(tmp_path / "d.hdf5", edit=edit)
@@ -166,7 +167,7 @@ def test_bed_latents_must_be_one_row_per_step(tmp_path):
     for key, value, message in [("z", np.zeros((6, 4), np.float32), "its 6 steps do not match"),
                                 ("w", np.array([0.2, 1.5], np.float32), r"in \[0, 1\]"),
                                 ("w_binary", np.array([0, 2]), r"w_binary is \[0, 2\]"),
-                                ("z", np.zeros((7, 0), np.float32), r"z is an array of shape \(7, 0\).*expected numbers of shape \(steps, latent >= 1\)")]:
+                                ("z", np.zeros((7, 0), np.float32), r"z is an array of shape \(7, 0\).*expected floats of shape \(steps, latent >= 1\)")]:
         np.savez(tmp_path / "b.npz", **{**bed, key: value})
         with pytest.raises(UserError, match=message):
             load_npz_as(BED, tmp_path / "b.npz", "02")
@@ -217,3 +218,139 @@ def test_the_checkpoint_schema_binds_the_normalisers_to_the_config():
     with pytest.raises(UserError, match=r"p.pt: config.kernel_size is 4, not odd"):
         check_checkpoint({**ck, "config": {**ck["config"], "kernel_size": 4}}, "p.pt")
     assert set(CHECKPOINT.fields) == {"config", "meta", "obs_norm", "act_norm", "ema_state_dict"}
+
+
+@pytest.mark.parametrize("row, msg", [
+    ("demo_0,pick,x,3", r"line 2: start is 'x', expected an integer in \[0, inf\]"),
+    ("demo_0,pick,-2,3", r"line 2: start is -2, expected an integer in \[0, inf\]"),
+    ("demo_0,pick,4,3", r"line 2: \[4, 3\) is not inside demo_0's 5 steps"),
+    ("demo_0,pick,0,6", r"line 2: \[0, 6\) is not inside demo_0's 5 steps"),
+    ("demo_9,pick,0,5", r"line 2: demo 'demo_9' is not in the HDF5"),
+])
+def test_bounds_csv_rows_go_through_their_schema(tmp_path, row, msg):
+    p = tmp_path / "b.csv"
+    p.write_text("demo,subtask,start,end\n" + row + "\n")
+    with pytest.raises(UserError, match=msg):
+        read_bounds_csv(p, ["demo_0"], [5], ["pick"])
+    p.write_text("demo,subtask,start,end\ndemo_0,pick,0,5\n")
+    assert read_bounds_csv(p, ["demo_0"], [5], ["pick"]).tolist() == [[[0, 5]]]
+
+
+# ---- the second review's cases (each escaped as a traceback, or passed, before) ----
+def test_segments_of_more_demos_than_the_hdf5_is_one_line(tmp_path):
+    np.savez(tmp_path / "s.npz", demo_names=np.array(["a", "b"]), k=np.array(1), subtask_names=np.array(["x"]),
+             bounds=np.array([[[0, 5]], [[0, 5]]]))
+    with pytest.raises(UserError, match="bounds describe 2 demos, the HDF5 holds 1"):
+        load_npz_as(SEGMENTS, tmp_path / "s.npz", "03", context=dict(lengths=np.array([5]), names=["a"]))
+
+
+def test_a_json_number_too_large_for_a_float_is_refused(tmp_path):
+    p = tmp_path / "eval_x_s0.json"
+    p.write_text('{"subtask_success": [1], "full_task_success": 1' + "0" * 400 + ', "episodes": 1, "seed": 0, '
+                 '"mask_method": "all"}')
+    with pytest.raises(UserError, match="full_task_success is .*expected a finite number"):
+        load_json_as(EVAL, p)
+
+
+def test_a_detect_report_beside_a_junk_mask_is_refused(tmp_path):
+    (tmp_path / "detect_gib.json").write_text(json.dumps({"beta_sha256": "x"}))
+    for junk in (b"", b"PK\x03\x04garbage"):
+        (tmp_path / "mask_gib.npz").write_bytes(junk)
+        with pytest.raises(UserError, match="does not describe .*mask_gib.npz"):
+            io.load_detect_report(tmp_path / "detect_gib.json", "gib")
+
+
+def test_odd_hdf5_members_and_attributes(tmp_path):
+    p = demo_file(tmp_path / "d.hdf5", edit=lambda f, g: g["obs"].__setitem__("foo", np.dtype("f4")))
+    with pytest.raises(UserError, match=r"obs/foo is a Datatype, not data"):
+        io.load_demos(p)
+    p = demo_file(tmp_path / "e.hdf5", edit=lambda f, g: f["data"].attrs.__setitem__(
+        "env_args", '{"env_name": "x", "n": NaN}'))
+    with pytest.raises(UserError, match=r"env_args'\] is not JSON"):
+        io.load_demos(p)
+    p = demo_file(tmp_path / "f.hdf5", edit=lambda f, g: f["data"].attrs.__setitem__("env_args", '{"env_name": 5}'))
+    with pytest.raises(UserError, match=r"env_args'\].env_name is 5, expected a string"):
+        io.load_demos(p)
+    p = demo_file(tmp_path / "g.hdf5", edit=lambda f, g: g.attrs.__setitem__(
+        "gt_recoveries", json.dumps([["drop", 4, 2]])))
+    with pytest.raises(UserError, match="0 <= error step <= recovery step"):
+        io.load_demos(p)
+
+
+def test_states_and_signals_are_read_finite(tmp_path):
+    def nan_states(f, g):
+        g["states"][1, 0] = np.nan
+    with pytest.raises(UserError, match=r"data/demo_0/states has 1 NaN/Inf value"):
+        io.load_demos(demo_file(tmp_path / "d.hdf5", edit=nan_states))
+
+    def nan_signal(f, g):
+        del g["datagen_info/subtask_term_signals/pick"]
+        g["datagen_info/subtask_term_signals/pick"] = np.array([0, 0, np.inf, 1, 1])
+    with pytest.raises(UserError, match=r"subtask_term_signals/pick has 1 NaN/Inf value"):
+        io.load_demos(demo_file(tmp_path / "e.hdf5", edit=nan_signal))
+
+
+def test_a_string_obs_key_is_left_out_not_a_refusal(tmp_path):
+    """A robomimic file may hold a text observation (a language goal): it is left out of the low-dim obs, and
+    refused only where it is asked for."""
+    p = demo_file(tmp_path / "d.hdf5", edit=lambda f, g: g["obs"].__setitem__("lang", np.array([b"open"] * 5)))
+    assert "lang" not in io.lowdim_keys(p)[0]
+    assert set(io.load_demos(p, obs_keys=["object"])["demos"][0]["obs"]) == {"object"}
+    with pytest.raises(UserError, match=r"obs/lang is .*expected numbers"):
+        io.load_demos(p, obs_keys=["lang"])
+
+
+def test_npz_pickles_and_total_size_are_refused_by_name(tmp_path):
+    np.savez(tmp_path / "m.npz", **good_mask(), junk=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(UserError, match=r"m.npz: junk holds Python objects \(a pickle\)"):
+        load_npz_as(MASK, tmp_path / "m.npz", "04_score.py")
+    with zipfile.ZipFile(tmp_path / "big.npz", "w") as z:
+        for name in ("a", "b", "c"):   # 3 x 4 GiB declared, each under the per-array bound
+            with z.open(f"{name}.npy", "w") as fh:
+                np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False, "shape": (2**29,)})
+    with pytest.raises(UserError, match=r"its members declare 12 GiB in all"):
+        load_npz_as(MASK, tmp_path / "big.npz", "04_score.py")
+
+
+def test_small_schema_edges():
+    with pytest.raises(UserError, match="is not floats of shape"):   # a sparse tensor is not a normaliser
+        check_value(Field("tensor", (3,)), torch.tensor([0.0, 1.0, 2.0]).to_sparse(), "f: scale")
+    with pytest.raises(UserError, match=r"f: a is \[\[1\], \[1, 2\]\], expected numbers"):   # ragged
+        check_value(Field("array", ("n", "m")), [[1], [1, 2]], "f: a")
+    with pytest.raises(UserError, match="episode_ends must be increasing"):   # unsigned: np.diff would wrap
+        check(MASK, {**good_mask(), "episode_ends": np.array([10, 5], np.uint64),
+                     "step_weight": np.ones(5, np.float32)}, "m")
+    with pytest.raises(UserError, match="beta must be 0 or 1"):
+        check(MASK, {**good_mask(), "beta": np.array([[1, 0.5], [1, 1]])}, "m")
+    a = check(EVAL, {"subtask_success": [1.0], "full_task_success": 1.0, "episodes": 1, "seed": 0,
+                     "mask_method": "all"}, "e")
+    assert a["variant"] == "" and a["subtask_names"] is None
+    d1 = check(DETECT, {}, "d")["recall_per_error_kind"]
+    d1["x"] = 1
+    assert check(DETECT, {}, "d")["recall_per_error_kind"] == {}   # a default is a copy, never shared
+
+
+def test_a_checkpoint_config_that_does_not_fit_its_weights_is_refused_before_building(tmp_path):
+    """A config of 2.2e12 parameters (MLP width 2^16, depth 256) passes every field's bound; built on the meta
+    device it does not match the file's weights, so nothing is allocated."""
+    from gib.diffusion import DiffusionPolicy, EMA, Normalizer, PolicyConfig, load_policy, make_checkpoint
+
+    cfg = PolicyConfig(obs_dim=3, action_dim=2, denoiser="mlp", width=8, depth=1)
+    pol = DiffusionPolicy(cfg, Normalizer(torch.zeros(3), torch.ones(3)), Normalizer(torch.zeros(2), torch.ones(2)))
+    ck = make_checkpoint(pol, EMA(pol), mask_method="all", seed=0, env_args={"env_name": "x"})
+    torch.save(ck, tmp_path / "p.pt")
+    assert load_policy(tmp_path / "p.pt")[1]["mask_method"] == "all"
+    ck["config"].update(width=2**16, depth=256)
+    torch.save(ck, tmp_path / "p.pt")
+    with pytest.raises(UserError, match="its weights do not fit the network its config builds"):
+        load_policy(tmp_path / "p.pt")
+
+
+def test_a_bed_checkpoint_without_its_standardiser_is_one_line(tmp_path):
+    from gib.nets import Encoder, load_bed_encoder
+
+    cfg = {"group_hidden": 8, "fusion_hidden": 8, "latent_dim": 4, "lowdim": {"a": 3}, "images": []}
+    enc = Encoder(cfg)
+    torch.save({"config": cfg, "encoder": enc.state_dict()}, tmp_path / "bed.pt")
+    with pytest.raises(UserError, match="lacks its standardiser"):
+        load_bed_encoder(tmp_path / "bed.pt")

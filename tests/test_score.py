@@ -621,7 +621,7 @@ def test_malformed_fields_of_segments_and_bed_are_one_line_errors(score, pipelin
         run(score, pipeline, "all", 0)
     save_npz(pipeline["seg"], **seg)
     save_npz(pipeline["bed"], **{**bed, "z": bed["z"][:, 0]})
-    with pytest.raises(UserError, match=r"bed.npz: z is an array of shape \(\d+,\) and type float32, expected numbers of shape \(steps, latent >= 1\)"):
+    with pytest.raises(UserError, match=r"bed.npz: z is an array of shape \(\d+,\) and type float32, expected floats of shape \(steps, latent >= 1\)"):
         run(score, pipeline, "all", 0)
     assert not (pipeline["tmp"] / "mask_all.npz").exists()
 

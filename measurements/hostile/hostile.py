@@ -25,7 +25,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from hostile_cases import CASES, make_workspace, run, snapshot  # noqa: E402
+from hostile_cases import CASES, ISSUE_50, make_workspace, run, snapshot  # noqa: E402
 
 def check(ws: Path, r, before) -> str:
     err = r.stderr.strip().splitlines()
@@ -78,9 +78,15 @@ def main():
     head = ["| case | class | result |", "|---|---|---|"]
     tail = (f"\n{n_clean} of {len(cases)} clean (repo {a.repo}); {n_clean - n_other} of them refused by the check "
             f"the case names, {n_other} by an earlier one")
-    print(tail)
+    by_id = {r.split(" | ")[0][2:]: r for r in rows}
+    classes = ["", "Issue #50's classes (each case's refusal above; every file byte-identical, none added):", "",
+               "| class | cases | clean by the check named |", "|---|---|---|"]
+    for name, ids in ISSUE_50.items():
+        ran = [by_id[i] for i in ids if i in by_id]
+        classes.append(f"| {name} | {len(ran)} | {sum(' | clean: ' in r for r in ran)} |")
+    print(tail + "\n".join(classes))
     if a.out:
-        Path(a.out).write_text("\n".join(head + rows) + "\n" + tail + "\n")
+        Path(a.out).write_text("\n".join(head + rows) + "\n" + tail + "\n" + "\n".join(classes) + "\n")
     shutil.rmtree(tmp, ignore_errors=True)
 
 
