@@ -24,10 +24,18 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from gib import io  # noqa: E402
-from gib.diffusion import check_checkpoint  # noqa: E402
+from gib.diffusion import DiffusionPolicy, Normalizer, PolicyConfig, check_checkpoint  # noqa: E402
 from gib.nets import bed_checkpoint_run_id  # noqa: E402
 from gib.report import load_results  # noqa: E402
-from gib.schema import BED, SEGMENTS, load_npz_as  # noqa: E402
+from gib.schema import BED, SEGMENTS, check_weights_fit, load_npz_as  # noqa: E402
+
+
+def check_policy(ck, path):
+    """What load_policy checks before it builds the policy: the fields, then the weights on the meta device."""
+    check_checkpoint(ck, path)
+    cfg = PolicyConfig.from_dict(ck["config"])
+    norms = Normalizer.from_state_dict(ck["obs_norm"]), Normalizer.from_state_dict(ck["act_norm"])
+    check_weights_fit(lambda: DiffusionPolicy(cfg, *norms).net, ck["ema_state_dict"], str(path), "")
 
 
 def best(fn, repeats):
@@ -82,7 +90,7 @@ def main():
         "mask_gib.npz": (lambda: io.load_mask(d / "mask_gib.npz"), lambda: plain_npz(d / "mask_gib.npz")),
         "detect_gib.json": (lambda: io.load_detect_report(d / "detect_gib.json", "gib"),
                             lambda: json.loads((d / "detect_gib.json").read_text())),
-        "policy checkpoint (check only)": (lambda: check_checkpoint(ck, a.policy), lambda: None),
+        "policy checkpoint (fields, and its weights against its config)": (lambda: check_policy(ck, a.policy), lambda: None),
         "eval JSON": (lambda: load_results([Path(a.eval)]), lambda: json.loads(Path(a.eval).read_text())),
     }
     cost, lines = {}, []
@@ -93,7 +101,7 @@ def main():
     reads = {"02_bed.py": ["demos.hdf5"], "03_segment.py": ["demos.hdf5"],
              "04_score.py": ["demos.hdf5", *["bed.npz (one run)", "bed.pt (one run)"] * 3, "segments.npz"],
              "05_train_policy.py": ["demos.hdf5", "mask_gib.npz"],
-             "06_eval.py": ["policy checkpoint (check only)"],
+             "06_eval.py": ["policy checkpoint (fields, and its weights against its config)"],
              "04 --summarize (one JSON)": ["detect_gib.json"], "06 --summarize (one JSON)": ["eval JSON"]}
     stage = [f"| {s} | {' + '.join(f'{n} × {x}' if n > 1 else x for x, n in Counter(r).items())} | {sum(cost[x] for x in r) * 1e3:+.1f} |" for s, r in reads.items()]
     sizes = {n: (d / n.split(" ")[0]).stat().st_size >> 10 for n in ("demos.hdf5", "bed.npz", "segments.npz", "mask_gib.npz")}
