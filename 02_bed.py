@@ -51,7 +51,7 @@ from gib.progress import progress_bar
 
 from gib import names
 from gib.io import (HelpFormatter, IMAGE_KEYS, UserError, check_paths, check_range, demo_starts, episode_ends, is_lay,
-                    describe_keys, load_demos, lowdim_keys, require_file, require_finite, run_cli, save_npz, save_torch,
+                    describe_keys, load_demos, lowdim_keys, require_data, require_finite, run_cli, save_npz, save_torch,
                     seed_everything)
 from gib.scoring import POOL_SEEDS, bed_run_path
 from gib.nets import (DELTA_SUFFIX, ActionHead, BedEncoder, Encoder, Standardiser, encoder_checkpoint,
@@ -480,7 +480,7 @@ def main(args):
         args.out = default_out(args)
         args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "bed")
     validate(args)
-    require_file(args.data, "01_collect.py")
+    require_data(args.data)
     # Deviation (--pool-seeds, not the paper, which trains BED once): runs of other seeds, which 04 pools, since
     # BED's seed decides which bad subtasks GiB finds (docs/pooling.md). Each is the run `--seed s --out
     # <out stem>_s<s>.npz` gives alone, without figures.

@@ -39,8 +39,6 @@ Example:
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from gib import recovery, scoring
@@ -358,11 +356,11 @@ def main(args):
               f" removed subtasks" + (" (their tails kept)" if args.keep_recoveries else ""))
 
     if args.export:
-        from gib.export import check_export_source, check_exports_something
+        from gib.export import check_export_source, check_exports_something, source_bytes
 
         check_exports_something(step_weight, args.export, args.data)
         check_export_source(args.data, x.names, x.ends)   # every item it copies, before the mask is written
-        check_free_space(args.export, os.path.getsize(args.data))   # room for the export, too
+        check_free_space(args.export, source_bytes(args.data))   # room for the export, too
     print(f"{args.method}: removed {int((x.present & (beta == 0)).sum())} of {n_present} present subtasks "
           f"(rho = {args.rho}); {int(step_weight.sum())}/{len(step_weight)} steps kept")
     # labels measure the mask; they never make it (None without labels)
@@ -381,7 +379,8 @@ def main(args):
     if args.export:   # the curated data set for another learner (gib/export.py; not the paper)
         from gib.export import export_curated
 
-        c = export_curated(args.data, args.export, x.names, step_weight, x.ends, f"{name} ({out})")
+        c = export_curated(args.data, args.export, x.names, step_weight, x.ends, f"{name} ({out})", beta, scores,
+                           x.subtask_names)
         print(f"wrote {args.export}: {c['demos']} demos cut from {c['from_demos']} of {N}, {c['steps']} steps "
               f"(the mask keeps {int((step_weight > 0).sum())}); {args.data} was only read")
     return dict(scores=scores, beta=beta, step_weight=step_weight, d=d, metrics=metrics)

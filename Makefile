@@ -38,7 +38,7 @@ JOBS     ?= $(NPROC)
 # JOBS, and 05's own default (1) builds them by hand (docs/policy_recipe.md)
 THREADS  ?= 1
 
-.PHONY: reproduce test venv lock rho-sweep learning-curve harm headroom foreign multimodal multimodal-policies figures clean FORCE
+.PHONY: reproduce test venv lock rho-sweep learning-curve harm headroom foreign lerobot multimodal multimodal-policies figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
 # make venv installs requirements.lock: every package pinned exactly, so a fresh machine rebuilds the same arrays
@@ -330,6 +330,11 @@ learning-curve: $(VENV)/.installed
 # GiB on a robosuite-made data set (docs/own_data.md): its own venv (robosuite needs mujoco 3.x), not in CI
 foreign: $(VENV)/.installed
 	bash measurements/foreign/run.sh $(FOREIGN_OUT)
+
+# GiB on a LeRobotDataset v3.0 (measurements/lerobot/): its own venv (lerobot needs torch < 2.11), not in CI
+LR_OUT ?= lr
+lerobot: $(VENV)/.installed
+	bash measurements/lerobot/run.sh $(LR_OUT)
 
 # the multimodal detection study (docs/multimodal.md): scratch in mm/, tables in measurements/multimodal/
 multimodal: $(VENV)/.installed

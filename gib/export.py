@@ -50,8 +50,14 @@ def _copy_sliced(src_group, dst_group, T, a, b):
             dst_group.create_dataset(key, data=item[a:b] if item.shape[:1] == (T,) else item[()], **kw)
 
 
-def export_curated(src, dst, names, step_weight, ends, mask_label) -> dict:
-    """Write the curated copy of src (see the module docstring) to dst, atomically. Returns counts."""
+def export_curated(src, dst, names, step_weight, ends, mask_label, beta=None, scores=None, subtask_names=()) -> dict:
+    """Write the curated copy of src (see the module docstring) to dst, atomically. Returns counts. A LeRobot
+    folder's copy is a LeRobot folder (gib.lerobot.export_lerobot; beta, scores and subtask_names: its report)."""
+    from gib import lerobot
+
+    if lerobot.is_lerobot(src):
+        c = lerobot.export_lerobot(src, dst, names, step_weight, ends, mask_label, beta, scores, subtask_names)
+        return dict(demos=c["episodes"], from_demos=c["from_episodes"], steps=c["frames"])
     import h5py
 
     starts = demo_starts(ends)
@@ -98,9 +104,12 @@ def check_export_source(src, names, ends):
     group/dataset swaps and shapes were refused when 04 read the file (gib.schema.check_h5)."""
     import h5py
 
+    from gib import lerobot
     from gib.schema import DEMO, check_h5_values
 
     fix = f"repair {src} (or export from a file without it); nothing was written"
+    if lerobot.is_lerobot(src):
+        return lerobot.check_export_source(src, fix)
     with h5py.File(src, "r") as f:
         for name in names:
             check_h5_values(DEMO, f["data"][name], f"--export: {src}", f"data/{name}", fix)
@@ -114,10 +123,30 @@ def check_exports_something(step_weight, dst, src):
 
 
 def check_export_path(path, data_path):
-    """Before any work: --export names an .hdf5/.h5 file (robomimic's readers look at nothing else)."""
+    """Before any work: --export names an .hdf5/.h5 file for a robomimic source (robomimic's readers look at
+    nothing else), a folder outside the source for a LeRobot folder (the copy is a LeRobot folder too)."""
+    from gib import lerobot
+
     if path is None:
         return None
     p = Path(path)
+    if lerobot.is_lerobot(data_path):
+        if path == "" or p.suffix.lower() in (".hdf5", ".h5"):
+            raise UserError(f"--export {path!r}: the curated copy of the LeRobot folder {data_path} is a LeRobot "
+                            "folder: give a folder path (not .hdf5)")
+        if Path(data_path).resolve() in (p.resolve(), *p.resolve().parents):
+            raise UserError(f"--export {path} lies inside the input {data_path}: writing it would change the input; "
+                            "choose a folder outside it")
+        if p.exists() and not lerobot.is_lerobot(p):
+            raise UserError(f"--export {path} exists and is not a LeRobot folder: choose a new folder (it is replaced "
+                            "only where it is an earlier export)")
+        return p
     if path == "" or p.suffix.lower() not in (".hdf5", ".h5"):
         raise UserError(f"--export {path!r}: give a .hdf5 path for the curated copy of {data_path}")
     return p
+
+
+def source_bytes(src) -> int:
+    """The bytes of the source file or folder: the room an export needs at most."""
+    p = Path(src)
+    return sum(q.stat().st_size for q in p.rglob("*") if q.is_file()) if p.is_dir() else p.stat().st_size

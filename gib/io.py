@@ -27,6 +27,7 @@ import numbers
 import os
 import random
 import re
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -161,6 +162,13 @@ def require_file(path, made_by: str) -> Path:
     if not p.is_file():
         raise UserError(f"{p} not found: run {made_by} first")
     return p
+
+
+def require_data(path, made_by: str = "01_collect.py") -> Path:
+    """--data: a robomimic HDF5 file, or a LeRobotDataset v3.0 folder (gib/lerobot.py)."""
+    from gib import lerobot
+
+    return Path(path) if lerobot.is_lerobot(path) else require_file(path, made_by)
 
 
 def check_writable(path) -> Path:
@@ -341,7 +349,8 @@ def remove_stale_temps(p: Path) -> list:
             m = pat.match(name)
             if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
                 with contextlib.suppress(OSError):
-                    os.remove(p.parent / name)
+                    q = p.parent / name
+                    shutil.rmtree(q) if q.is_dir() and not q.is_symlink() else os.remove(q)
                     removed.append(name)
     return removed
 
@@ -363,26 +372,35 @@ def check_free_space(path, need_bytes: int) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path, need_bytes: int = 0):
+def atomic_path(path, need_bytes: int = 0, folder: bool = False):
     """Yield a temporary path beside `path`; rename it over `path` on success.
 
     On any exception the temporary file is removed and `path` is untouched; a temporary file that a
     killed writer (kill -9) left behind is removed by the next write of the same path.
     The temporary name keeps the suffix, so libraries that look at it
-    (np.savez, matplotlib) behave as for the real name.
+    (np.savez, matplotlib) behave as for the real name. folder: a temporary folder, for an output that is
+    a folder (a LeRobotDataset); an old folder at `path` is moved aside, the new one renamed in, then the old
+    one removed.
     """
     p = check_writable(path)
     remove_stale_temps(p)
     check_free_space(p, need_bytes)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.stem}.{os.getpid()}.", suffix=f".tmp{p.suffix}")
-    os.close(fd)
+    make = tempfile.mkdtemp if folder else tempfile.mkstemp
+    tmp = make(dir=p.parent, prefix=f".{p.stem}.{os.getpid()}.", suffix=f".tmp{p.suffix}")
+    tmp = tmp if folder else (os.close(tmp[0]), tmp[1])[1]
     try:
         yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, p)
+        os.chmod(tmp, (0o777 if folder else 0o666) & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
+        if folder and p.is_dir():
+            old = Path(tempfile.mkdtemp(dir=p.parent, prefix=f".{p.stem}.{os.getpid()}.", suffix=f".tmp{p.suffix}"))
+            os.replace(p, old)
+            os.replace(tmp, p)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, p)
     except BaseException as e:
         with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
+            shutil.rmtree(tmp) if folder else os.remove(tmp)
         if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
             raise UserError(f"no space left to write {p} ({e.strerror}): free some disk space and rerun; "
                             "the previous file, if any, is left as it was") from None
@@ -488,7 +506,7 @@ def _demo_names(p: Path, f, made_by: str) -> list:
 
 
 def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
-    """Read a robomimic-layout HDF5 into memory, checked (README "Reliability").
+    """Read a robomimic-layout HDF5 (or a LeRobotDataset v3.0 folder: gib/lerobot.py) into memory, checked.
 
     Returns a dict with
       demo_names  list[str], in demo_0, demo_1, ... order
@@ -503,6 +521,10 @@ def load_demos(path, obs_keys=None, made_by="01_collect.py") -> dict:
     every obs/* have the same number of rows T >= 1, and the same trailing shapes in every demo;
     the actions and every float obs read are finite.
     """
+    from gib import lerobot
+
+    if lerobot.is_lerobot(path):   # a LeRobotDataset v3.0 folder (gib/lerobot.py)
+        return lerobot.load_demos(path, obs_keys)
     p = require_file(path, made_by)
     f = _open_h5(p, made_by)
     try:
@@ -563,8 +585,11 @@ def obs_keys_of(path, made_by="01_collect.py") -> list:
 
 def obs_layout_of(path, made_by="01_collect.py") -> dict:
     """{obs key: (row shape, dtype kind)} of the file's first demo (its layout checked), without reading any data."""
+    from gib import lerobot
     from gib.schema import DEMO, check_h5
 
+    if lerobot.is_lerobot(path):
+        return lerobot.feature_layout(lerobot.read_info(path))
     p = require_file(path, made_by)
     f = _open_h5(p, made_by)
     try:

@@ -13,6 +13,7 @@ increase, subtasks that tile a demo) is a rule of the schema.
     BED_CHECKPOINT          02's encoder checkpoint              check(BED_CHECKPOINT, ck, path)
     DEMOS_DATA, DEMO        a robomimic HDF5's data group, demo  check_h5(DEMO, group, ...)
     BOUNDS_ROW              a row of 03's --bounds CSV           read_bounds_csv(path, ...)
+    gib.lerobot.INFO, EPISODE   a LeRobotDataset's meta/info.json and meta/episodes rows (gib/lerobot.py)
 
 A bad field is one line: the file, the field, what it holds and what it must be, and the fix.
 The readers in gib/io.py (load_demos, load_mask), gib/score_cli.py, gib/report.py and gib/diffusion.py

@@ -186,9 +186,10 @@ def build_parser(methods) -> argparse.ArgumentParser:
                    "each setting that differs from the default, e.g. mask_gib_rho40.npz; gib.names)")
     p.add_argument("--detect-out", default=None,
                    help="detection metrics JSON; default detect_<out stem minus 'mask_'>.json beside --out")
-    p.add_argument("--export", default=None, metavar="HDF5",
-                   help="also write the curated data set: a robomimic-layout copy of --data holding only the kept "
-                        "steps, one demo per run of kept steps, for any learner (gib/export.py; docs/own_data.md)")
+    p.add_argument("--export", default=None, metavar="HDF5|DIR",
+                   help="also write the curated data set: a copy of --data holding only the kept steps, one demo "
+                        "per run of kept steps, for any learner: a robomimic HDF5 for an HDF5 (gib/export.py), a "
+                        "LeRobotDataset folder for a LeRobot folder (gib/lerobot.py; docs/own_data.md)")
     p.add_argument("--figures", default="figures", help="folder for the gib figures ('' to skip them); a variant "
                    "run's default is figures/<mask name>/")
     p.add_argument("--plot-demos", default="auto",

@@ -4,9 +4,10 @@ Runs in the lerobot venv (lerobot 0.4.4, torch 2.10; see this folder's README), 
 
     .lr-venv/bin/python measurements/lerobot/convert.py --data lr/demos.hdf5 --out lr/crowd_lerobot
 
-Each demo becomes an episode, in demo order: every low-dim obs key <key> a float32 feature
-`observation.<key>` (so GiB's reader gives back the same keys), the actions `action`, and each camera
-<name>_image a video feature `observation.images.<name>` (h264, decoded with pyav). The labels stay in
+Each demo becomes an episode, in demo order: the robot's low-dim obs keys one float32 vector
+`observation.state` and the others (the object) `observation.environment_state`, as LeRobot's policies read
+them, their `names` "<obs key>.<i>" (so GiB's reader splits them back into the HDF5's keys); the actions
+`action`; each camera <name>_image a video feature `observation.images.<name>` (h264, decoded with pyav). The labels stay in
 the HDF5 (GiB never reads them from the LeRobot folder; they are for measuring only).
 """
 from __future__ import annotations
@@ -39,8 +40,13 @@ def main():
         g0 = f["data"][names[0]]
         lowdim = [k for k in g0["obs"] if g0["obs"][k].ndim == 2 and g0["obs"][k].dtype.kind == "f"]
         cams = [k for k in g0["obs"] if k.endswith("_image")]
-        features = {f"observation.{k}": {"dtype": "float32", "shape": (g0["obs"][k].shape[1],), "names": None}
-                    for k in lowdim}
+        # LeRobot's policies read observation.state (the robot) and observation.environment_state (the scene);
+        # names "<obs key>.<i>" let GiB's reader split them back into the HDF5's keys (gib/lerobot.py)
+        robot, scene = [k for k in lowdim if k.startswith("robot0_")], [k for k in lowdim if not k.startswith("robot0_")]
+        groups = {"observation.state": robot, "observation.environment_state": scene}
+        features = {f: {"dtype": "float32", "shape": (sum(g0["obs"][k].shape[1] for k in ks),),
+                        "names": [f"{k}.{i}" for k in ks for i in range(g0["obs"][k].shape[1])]}
+                    for f, ks in groups.items() if ks}
         features["action"] = {"dtype": "float32", "shape": (g0["actions"].shape[1],), "names": None}
         for k in cams:
             h, w, c = g0["obs"][k].shape[1:]
@@ -53,7 +59,7 @@ def main():
             obs = {k: g["obs"][k][()] for k in lowdim + cams}
             act = g["actions"][()].astype(np.float32)
             for t in range(len(act)):
-                frame = {f"observation.{k}": obs[k][t].astype(np.float32) for k in lowdim}
+                frame = {f: np.concatenate([obs[k][t] for k in ks]).astype(np.float32) for f, ks in groups.items() if ks}
                 frame["action"] = act[t]
                 for k in cams:
                     frame[f"observation.images.{k[:-len('_image')]}"] = obs[k][t]

@@ -1,0 +1,181 @@
+"""gib/lerobot.py: a LeRobotDataset v3.0 folder read as demos (issue #51), on a tiny folder written by
+tests/lerobot_folder.py from the documented layout (CI has no lerobot; LeRobot's own loader is the judge
+only in measurements/lerobot/)."""
+import hashlib
+import json
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from gib import io
+from gib.io import UserError
+from lerobot_folder import write_lerobot_from_h5
+from synthetic import write_synthetic_demos
+
+
+@pytest.fixture
+def pair(tmp_path):
+    h5 = tmp_path / "d.hdf5"
+    write_synthetic_demos(h5, n_good=3, bad_specs=((0,), (2,)))
+    return h5, write_lerobot_from_h5(h5, tmp_path / "lr")
+
+
+def checksums(folder):
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_lerobot_folder_reads_as_the_same_demos_as_its_hdf5(pair):
+    h5, lr = pair
+    before = checksums(lr)
+    a, b = io.load_demos(h5), io.load_demos(lr)
+    assert b["demo_names"] == a["demo_names"] and len(b["demos"]) == 5
+    for x, y in zip(a["demos"], b["demos"]):
+        assert np.array_equal(x["actions"], y["actions"]) and x["actions"].dtype == y["actions"].dtype
+        assert set(y["obs"]) == set(x["obs"]) and all(np.array_equal(x["obs"][k], y["obs"][k]) for k in x["obs"])
+        assert y["gt_subtask_good"] is None and y["signals"] == {}   # no labels, no signals in a LeRobot folder
+    assert checksums(lr) == before   # the input folder is never written
+
+
+def test_an_ungrouped_state_is_one_key_per_feature(pair, tmp_path):
+    """Features without "<group>.<part>" names (an SO-100's observation.state has "shoulder_pan.pos", ...; a
+    converted file may have none) are one obs key each, the name without `observation.`."""
+    lr = write_lerobot_from_h5(pair[0], tmp_path / "flat", grouped=False, camera=False)
+    a, b = io.load_demos(pair[0]), io.load_demos(lr)
+    assert set(b["demos"][0]["obs"]) == set(a["demos"][0]["obs"])   # observation.<key> -> <key>
+    info = json.loads((lr / "meta" / "info.json").read_text())
+    n = info["features"]["observation.object"]["shape"][0]
+    info["features"]["observation.object"]["names"] = [f"joint_{i}.pos" for i in range(n)]
+    (lr / "meta" / "info.json").write_text(json.dumps(info))
+    obs = io.load_demos(lr)["demos"][0]["obs"]
+    assert "object" not in obs and [obs[f"joint_{i}"].shape for i in range(n)] == [(obs["robot0_eef_pos"].shape[0], 1)] * n
+    assert np.array_equal(np.concatenate([obs[f"joint_{i}"] for i in range(n)], 1), a["demos"][0]["obs"]["object"])
+
+
+def test_the_camera_is_left_out_with_the_stages_note(pair):
+    keys, left_out = io.lowdim_keys(pair[1])
+    assert "images.agentview" in left_out and "a camera" in left_out["images.agentview"]
+    assert keys == io.lowdim_keys(pair[0])[0]   # the same low-dim keys, in the same order, as the HDF5's
+
+
+def _edit_info(lr, **kv):
+    info = json.loads((lr / "meta" / "info.json").read_text())
+    info.update(kv)
+    (lr / "meta" / "info.json").write_text(json.dumps(info))
+
+
+@pytest.mark.parametrize("spoil, message", [
+    (lambda lr: _edit_info(lr, codebase_version="v2.1"), r"codebase_version is 'v2.1', expected a string among \['v3.0'\]"),
+    (lambda lr: _edit_info(lr, total_frames=3), "meta/episodes lists 5 episodes of"),
+    (lambda lr: _edit_info(lr, fps="fast"), "fps is 'fast', expected a finite number"),
+    (lambda lr: (lr / "meta" / "info.json").write_text("{"), "meta/info.json is not JSON"),
+    (lambda lr: (lr / "data" / "chunk-000" / "file-000.parquet").write_bytes(b"PAR1 junk"), "/data cannot be read"),
+    (lambda lr: [p.unlink() for p in (lr / "meta" / "episodes").rglob("*.parquet")], "has no meta/episodes"),
+])
+def test_a_malformed_folder_is_one_line(pair, spoil, message):
+    spoil(pair[1])
+    with pytest.raises(UserError, match=message):
+        io.load_demos(pair[1])
+
+
+def test_nan_frames_and_foreign_indices_are_refused(pair):
+    lr = pair[1]
+    f = lr / "data" / "chunk-000" / "file-000.parquet"
+    t = pq.read_table(f)
+    act = np.array(t.column("action").combine_chunks().flatten(), np.float32).reshape(len(t), -1)
+    act[5, 0] = np.nan
+    t2 = t.set_column(t.schema.get_field_index("action"), "action",
+                      pa.FixedSizeListArray.from_arrays(pa.array(act.reshape(-1)), act.shape[1]))
+    pq.write_table(t2, f)
+    with pytest.raises(UserError, match="action has 1 NaN/Inf value"):
+        io.load_demos(lr)
+    idx = np.array(t.column("index").to_numpy())
+    idx[3] = idx[4]
+    pq.write_table(t.set_column(t.schema.get_field_index("index"), "index", pa.array(idx)), f)
+    with pytest.raises(UserError, match=r"the frames' index is not 0 \.\.\."):
+        io.load_demos(lr)
+
+
+def test_the_export_splits_episodes_at_removed_frames_and_points_into_the_source_videos(pair, tmp_path):
+    from gib.export import export_curated
+
+    lr = pair[1]
+    before = checksums(lr)
+    D = io.load_demos(lr)
+    T = [len(d["actions"]) for d in D["demos"]]
+    ends = np.cumsum(T)
+    w = np.ones(ends[-1], np.float32)
+    w[10:20] = 0                        # episode 0: two runs, [0, 10) and [20, T0)
+    w[ends[0]:ends[1]] = 0              # episode 1: removed whole
+    beta = np.ones((5, 3), np.int8)
+    beta[1] = 0
+    c = export_curated(lr, tmp_path / "cur", D["demo_names"], w, ends, "test", beta, np.zeros((5, 3)),
+                       ["pick", "place", "close"])
+    assert c == dict(demos=5, from_demos=4, steps=int(w.sum()))
+    out = tmp_path / "cur"
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["total_episodes"] == 5 and info["total_frames"] == int(w.sum()) and "beta" in info["features"]
+    eps = pq.read_table(out / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    assert [(e["gib_source_episode"], e["gib_source_from_frame"], e["gib_source_to_frame"]) for e in eps] == \
+        [(0, 0, 10), (0, 20, T[0]), (2, 0, T[2]), (3, 0, T[3]), (4, 0, T[4])]
+    src_eps = pq.read_table(lr / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    v = "videos/observation.images.agentview"
+    assert eps[1][f"{v}/from_timestamp"] == pytest.approx(src_eps[0][f"{v}/from_timestamp"] + 20 / 20)
+    assert eps[2][f"{v}/from_timestamp"] == pytest.approx(src_eps[2][f"{v}/from_timestamp"])
+    data = pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
+    assert data.column("index").to_pylist() == list(range(int(w.sum())))
+    for e in eps:   # each episode's frames: contiguous, from 0, timestamps at the fps
+        a, b = e["dataset_from_index"], e["dataset_to_index"]
+        assert data.column("frame_index").to_pylist()[a:b] == list(range(b - a))
+        assert np.allclose(data.column("timestamp").to_numpy()[a:b], np.arange(b - a) / 20)
+        assert set(data.column("episode_index").to_pylist()[a:b]) == {e["episode_index"]}
+    assert np.all(data.column("beta").to_numpy() == 1)
+    back = io.load_demos(out)   # the export reads back: its frames are the source's kept frames
+    assert np.array_equal(back["demos"][1]["actions"], D["demos"][0]["actions"][20:])
+    report = (out / "gib_report.md").read_text()
+    assert "none (removed whole)" in report and '--operation.episode_indices "[1]"' in report
+    assert checksums(lr) == before
+
+
+def test_export_paths_for_a_lerobot_source(pair, tmp_path):
+    from gib.export import check_export_path
+
+    lr = pair[1]
+    with pytest.raises(UserError, match="is a LeRobot folder: give a folder path"):
+        check_export_path(str(tmp_path / "cur.hdf5"), lr)
+    with pytest.raises(UserError, match="lies inside the input"):
+        check_export_path(str(lr / "cur"), lr)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(UserError, match="exists and is not a LeRobot folder"):
+        check_export_path(str(tmp_path / "afile"), lr)
+
+
+def test_02_to_05_run_on_a_lerobot_folder_and_04_exports_one(stage, pair, tmp_path, capsys, torch_one_thread):
+    """The stages take the folder as --data with no other flag; 04 --export DIR writes a LeRobot folder, and the
+    masks from the folder and from the HDF5 of the same demos are the same (the same arrays in, the same beta)."""
+    from test_foreign import main
+
+    h5, lr = pair
+    before = checksums(lr)
+    masks = {}
+    for src, data in (("h5", h5), ("lr", lr)):
+        d = tmp_path / f"out_{src}"
+        main(stage, "02_bed", "--data", data, "--out", d / "bed.npz", "--epochs", "40", "--warmup", "10",
+             "--steps-per-demo", "4", "--path-len", "8", "--latent-dim", "8", "--pool-seeds", "--figures", "")
+        main(stage, "03_segment", "--data", data, "--out", d / "seg.npz", "--figure", "")
+        extra = ["--export", d / "cur"] if src == "lr" else []
+        main(stage, "04_score", "--data", data, "--bed", d / "bed.npz", "--bed-pool", "none", "--segments",
+             d / "seg.npz", "--out", d / "mask_gib.npz", "--figures", "", "--rho", "2", *extra)
+        masks[src] = np.load(d / "mask_gib.npz")
+    assert "images.agentview (rows of shape (8, 8, 3), not a vector (a camera?))" in capsys.readouterr().out
+    assert np.array_equal(masks["h5"]["beta"], masks["lr"]["beta"])
+    assert np.array_equal(masks["h5"]["step_weight"], masks["lr"]["step_weight"])
+    info = json.loads((tmp_path / "out_lr" / "cur" / "meta" / "info.json").read_text())
+    assert info["total_frames"] == int((masks["lr"]["step_weight"] > 0).sum())
+    from test_policy import train_args
+
+    pol = stage("05_train_policy")
+    pol.main(train_args(stage, lr, tmp_path / "out_lr" / "mask_gib.npz", tmp_path / "pol.pt"))
+    assert (tmp_path / "pol.pt").is_file() and checksums(lr) == before
