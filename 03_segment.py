@@ -343,7 +343,7 @@ def main(args):
                           args.place_rule, alt_rule)
             print(f"wrote {args.figure}")
     elif args.figure and args.source != "file":
-        print("no env signals in the HDF5: nothing to compare the heuristic with, no figure")
+        print("no env signals in --data: nothing to compare the heuristic with, no figure")
 
     save_npz(args.out, demo_names=np.array(names, dtype=str), bounds=bounds.astype(np.int64),
              k=np.int64(k), subtask_names=np.array(subtask_names, dtype=str))

@@ -120,7 +120,7 @@ def detection_report(x, args, name, scores, beta, recs, scoring_used):
     """04's detection metrics of a mask against the labels, printed, with what made the mask (its run, its
     beta's digest, GiB's recoveries); None (and a line saying so) where the HDF5 has no labels."""
     if not x.has_gt:
-        print("no ground truth in the HDF5 (gt_subtask_good): detection metrics skipped")
+        print("no ground truth in --data (gt_subtask_good): detection metrics skipped")
         return None
     metrics = detection_metrics(scores, beta, x.present, x.gt_good, x.gt_errors, args.rho)
     if recs is not None:

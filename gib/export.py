@@ -137,9 +137,9 @@ def check_export_path(path, data_path):
         if Path(data_path).resolve() in (p.resolve(), *p.resolve().parents):
             raise UserError(f"--export {path} lies inside the input {data_path}: writing it would change the input; "
                             "choose a folder outside it")
-        if p.exists() and not lerobot.is_lerobot(p):
-            raise UserError(f"--export {path} exists and is not a LeRobot folder: choose a new folder (it is replaced "
-                            "only where it is an earlier export)")
+        if p.exists() or p.is_symlink():
+            raise UserError(f"--export {path} exists: give a new folder (an export never replaces a folder; remove "
+                            "an earlier export yourself)")
         return p
     if path == "" or p.suffix.lower() not in (".hdf5", ".h5"):
         raise UserError(f"--export {path!r}: give a .hdf5 path for the curated copy of {data_path}")

@@ -379,8 +379,7 @@ def atomic_path(path, need_bytes: int = 0, folder: bool = False):
     killed writer (kill -9) left behind is removed by the next write of the same path.
     The temporary name keeps the suffix, so libraries that look at it
     (np.savez, matplotlib) behave as for the real name. folder: a temporary folder, for an output that is
-    a folder (a LeRobotDataset); an old folder at `path` is moved aside, the new one renamed in, then the old
-    one removed.
+    a folder (a LeRobotDataset), renamed to `path`, which must not exist (the caller checks).
     """
     p = check_writable(path)
     remove_stale_temps(p)
@@ -391,13 +390,7 @@ def atomic_path(path, need_bytes: int = 0, folder: bool = False):
     try:
         yield Path(tmp)
         os.chmod(tmp, (0o777 if folder else 0o666) & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        if folder and p.is_dir():
-            old = Path(tempfile.mkdtemp(dir=p.parent, prefix=f".{p.stem}.{os.getpid()}.", suffix=f".tmp{p.suffix}"))
-            os.replace(p, old)
-            os.replace(tmp, p)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, p)
+        os.replace(tmp, p)
     except BaseException as e:
         with contextlib.suppress(FileNotFoundError):
             shutil.rmtree(tmp) if folder else os.remove(tmp)

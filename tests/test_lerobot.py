@@ -148,8 +148,11 @@ def test_export_paths_for_a_lerobot_source(pair, tmp_path):
     with pytest.raises(UserError, match="lies inside the input"):
         check_export_path(str(lr / "cur"), lr)
     (tmp_path / "afile").write_text("x")
-    with pytest.raises(UserError, match="exists and is not a LeRobot folder"):
-        check_export_path(str(tmp_path / "afile"), lr)
+    for there in ("afile", "lr2"):   # a file, or an earlier export: never replaced
+        if there == "lr2":
+            write_lerobot_from_h5(pair[0], tmp_path / "lr2", camera=False)
+        with pytest.raises(UserError, match="exists: give a new folder"):
+            check_export_path(str(tmp_path / there), lr)
 
 
 def test_02_to_05_run_on_a_lerobot_folder_and_04_exports_one(stage, pair, tmp_path, capsys, torch_one_thread):

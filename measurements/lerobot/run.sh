@@ -29,6 +29,6 @@ echo "04 with --export: $(echo "$(date +%s.%N) - $s" | bc) s" | tee -a "$OUT/exp
   --mask "$OUT/mask_export.npz" 2>&1 | grep -v "^\[" | tee "$OUT/check_export.log"
 rm -rf "$OUT/train_diffusion"
 "$LR/bin/lerobot-train" --dataset.repo_id=gib/curated --dataset.root="$OUT/curated" --dataset.video_backend=pyav \
-  --policy.type=diffusion --policy.device=cpu --policy.push_to_hub=false --steps=200 --batch_size=8 \
+  --policy.type=diffusion --policy.down_dims="[64,128,256]" --policy.device=cpu --policy.push_to_hub=false --steps=200 --batch_size=8 \
   --num_workers=0 --log_freq=20 --save_checkpoint=false --wandb.enable=false --output_dir="$OUT/train_diffusion" \
   2>&1 | grep -E "step:|loss|Error|error" | tee "$OUT/train_diffusion.log"
