@@ -348,7 +348,7 @@ def main(args):
     resolve_config(args)
     if args.out is None:
         args.out = default_out(args)
-        args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "demos")
+    args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "demos", args.out)
     if not (0 <= args.n_expert <= 100000 and 0 <= args.n_lay <= 100000):
         raise UserError(f"--n-expert {args.n_expert} / --n-lay {args.n_lay}: counts must be in [0, 100000]")
     if args.n_expert + args.n_lay == 0:

@@ -478,7 +478,7 @@ def default_out(args) -> str:
 def main(args):
     if args.out is None:
         args.out = default_out(args)
-        args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "bed")
+    args.figures = names.figures_folder("figures", args.figures, Path(args.out).stem, "bed", args.out)
     validate(args)
     require_data(args.data)
     # Deviation (--pool-seeds, not the paper, which trains BED once): runs of other seeds, which 04 pools, since

@@ -53,6 +53,7 @@ from collections import defaultdict
 import numpy as np
 
 from gib import names
+from gib.names import figures_folder
 from gib.io import HelpFormatter, UserError, check_paths, check_range, is_lay, load_demos, obs_keys_of, run_cli, save_npz, signal_bounds
 from gib.schema import read_bounds_csv
 
@@ -263,8 +264,9 @@ def default_out(args) -> str:
 def main(args):
     if args.out is None:
         args.out = default_out(args)
-        if args.figure == "figures/segments.png" and Path(args.out).stem != "segments":
-            args.figure = f"figures/{Path(args.out).stem}.png"
+    if args.figure == "figures/segments.png":   # figures/<out stem>.png; beside an output outside data/ (gib.names)
+        folder = figures_folder("figures", "figures", "segments", "segments", args.out)
+        args.figure = str(Path(folder) / f"{Path(args.out).stem}.png")
     check_range("lift", args.lift, 0.0, lo_open=True, what="metres")
     check_range("open_frac", args.open_frac, 0.0, 1.0, lo_open=True, hi_open=True)
     if args.empty_width != -1.0:

@@ -27,7 +27,7 @@ import numpy as np
 from gib.io import UserError
 from gib.schema import MAX_DATASET_BYTES, Field, Schema, check, read_text
 
-FIX = "a LeRobotDataset v3.0 folder holds meta/info.json, meta/episodes/ and data/ (LeRobot's own writer makes them)"
+FIX = "write it with LeRobot's own writer (a LeRobotDataset v3.0: meta/info.json, meta/episodes/, data/)"
 FRAME_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 _FEATURE = Field("dict", fields=Schema("a feature", FIX, {

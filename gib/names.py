@@ -110,8 +110,12 @@ def sibling_folder(path, name: str) -> Path:
     return parent.parent / name if parent.name in ("data", "runs") else parent
 
 
-def figures_folder(default: str, given: str, stem: str, base: str) -> str:
-    """A stage's --figures: the default folder for the default run, figures/<stem>/ for a variant run."""
-    if given != default or stem == base:
+def figures_folder(default: str, given: str, stem: str, base: str, out=None) -> str:
+    """A stage's --figures when it is not given: figures/ for an output in data/ of the default name,
+    figures/<stem>/ for a variant's; an output elsewhere (your own data) gets its own, <its folder>/figures/
+    (/<stem>/ for a variant), so no run on other data writes over the default run's figures."""
+    if given != default:
         return given
-    return str(Path(default) / stem)
+    root = Path(default) if out is None or Path(out).parent.resolve() == Path("data").resolve() else \
+        Path(out).parent / default
+    return str(root if stem == base else root / stem)

@@ -324,7 +324,7 @@ def validate(args, parser=None):
     out = Path(args.out if args.out is not None else data.parent / f"mask_{names.safe(name)}{'_' * bool(tag)}{tag}.npz")
     stem = out.stem[5:] if out.stem.startswith("mask_") else out.stem
     detect_out = Path(args.detect_out or out.parent / f"detect_{stem}.json")
-    args.figures = names.figures_folder("figures", args.figures, out.stem, "mask_" + name) if args.out is None else args.figures
+    args.figures = names.figures_folder("figures", args.figures, out.stem, "mask_" + name, out)
     # the pool only matters where GiB's scores do: the gib mask, or rho set from them
     args.bed_pool = pool_paths(args) if args.method == "gib" or args.rho == "auto" else []
     for p in args.bed_pool if Path(args.bed).is_file() else []:  # (a missing --bed is named first, by load_inputs)

@@ -22,6 +22,7 @@ import h5py
 import numpy as np
 import torch
 
+from lerobot_folder import write_lerobot_from_h5
 from synthetic import write_synthetic_demos
 
 FAST_BED = ["--epochs", "6", "--warmup", "2", "--steps-per-demo", "4", "--path-len", "8", "--latent-dim", "8",
@@ -47,6 +48,7 @@ def make_workspace(repo, ws: Path):
     made by `repo`'s stages."""
     ws.mkdir(parents=True)
     write_synthetic_demos(ws / "demos.hdf5", n_good=6, bad_specs=((0,), (1,), (2,)))
+    write_lerobot_from_h5(ws / "demos.hdf5", ws / "lr")   # the same demos as a LeRobotDataset v3.0 folder (issue #51)
     # three waves of independent stages, each wave's subprocesses side by side (the suite's time, 2 cores)
     waves = [[("02_bed.py", [*D, "--out", "bed.npz", *FAST_BED]),
               ("03_segment.py", [*D, "--out", "seg.npz", "--source", "env", "--figure", ""])],
@@ -405,6 +407,61 @@ def obs_norm_nan(ws):
     policy(ws, lambda ck: ck["obs_norm"]["offset"].__setitem__(0, float("nan")))
 
 
+def lr_info(**kv):
+    """lr/meta/info.json with fields replaced."""
+    def spoil(ws):
+        f = ws / "lr" / "meta" / "info.json"
+        f.write_text(json.dumps({**json.loads(f.read_text()), **kv}))
+    return spoil
+
+
+def lr_data(fn, where="data"):
+    """The LeRobot folder's data (or meta/episodes) parquet, rewritten by fn(table)."""
+    def spoil(ws):
+        import pyarrow.parquet as pq
+
+        f = ws / "lr" / where / "chunk-000" / "file-000.parquet"
+        pq.write_table(fn(pq.read_table(f)), f)
+    return spoil
+
+
+def _set(table, name, values):
+    import pyarrow as pa
+
+    return table.set_column(table.schema.get_field_index(name), name, values if isinstance(values, pa.Array)
+                            else pa.array(values))
+
+
+def _nan_first_action(t):
+    import pyarrow as pa
+
+    a = np.array(t.column("action").combine_chunks().flatten(), np.float32).reshape(len(t), -1)
+    a[4, 0] = np.nan
+    return _set(t, "action", pa.FixedSizeListArray.from_arrays(pa.array(a.reshape(-1)), a.shape[1]))
+
+
+def _nan_timestamp(t):
+    v = np.array(t.column("timestamp").to_numpy(), np.float32)
+    v[7] = np.nan
+    return _set(t, "timestamp", v)
+
+
+def _dup_index(t):
+    v = np.array(t.column("index").to_numpy())
+    v[3] = v[4]
+    return _set(t, "index", v)
+
+
+def _length_lie(t):
+    v = np.array(t.column("length").to_numpy())
+    v[2] += 1
+    return _set(t, "length", v)
+
+
+def _no_video_column(t):
+    return t.drop_columns(["videos/observation.images.agentview/from_timestamp"])
+
+
 def deep_json(path):
     """A JSON list nested 100,000 deep (a RecursionError for a bare json.loads)."""
     return lambda ws: (ws / path).write_text("[" * 100_000 + "]" * 100_000)
@@ -503,6 +560,8 @@ EV = ["--policy", "policy.pt", "--episodes", "1", "--out", "e.json"]
 EVD = ["--policy", "policy_drawer.pt", "--episodes", "1", "--out", "e.json"]   # a policy that claims the drawer task
 SUM = ["--summarize", "results", "--figure", "results/success.png"]
 M2 = ["--rho", "2", "--out", "m.npz"]
+LR = ["--data", "lr"]   # the workspace's demos as a LeRobot folder
+LR_SCORE = [*LR, "--bed", "bed.npz", "--segments", "seg.npz", "--figures", "", "--bed-pool", "none"]
 NOT_EVAL = "not what 06_eval.py writes"
 CASES = [
     # class 1: a data file runs code
@@ -719,6 +778,31 @@ CASES = [
     ("n-06-summarize-variant-number", "new", "06_eval.py", eval_field(variant=5), SUM, "variant is 5"),
     ("n-06-lc-no-denoiser", "new", "06_eval.py", lambda ws: lc_dir(ws, denoiser=DROP),
      ["--learning-curve", "lc", "--out", "lc.png"], "lc/eval_unet_all_n200_s0.json lacks keys ['denoiser']"),
+    # (issues #50 and #51: a LeRobotDataset folder, read and exported through its schemas)
+    ("n-02-lr-codebase-v21", "new", "02_bed.py", lr_info(codebase_version="v2.1"), [*LR, "--out", "b.npz", *FAST_BED],
+     "lr/meta/info.json: codebase_version is 'v2.1', expected a string among ['v3.0']"),
+    ("n-03-lr-features-list", "new", "03_segment.py", lr_info(features=[]), [*LR, "--out", "s.npz", "--figure", ""],
+     "lr/meta/info.json: features is [], expected a mapping"),
+    ("n-05-lr-total-frames-huge", "new", "05_train_policy.py", lr_info(total_frames=10**12),
+     [*LR, "--mask", "mask.npz", *FAST_POLICY, "--out", "p.pt"], "total_frames is 1000000000000, expected an integer"),
+    ("n-04-lr-data-junk", "new", "04_score.py", lambda ws: (ws / "lr/data/chunk-000/file-000.parquet").write_bytes(b"PAR1"),
+     [*LR_SCORE, *M2], "lr/data cannot be read (ArrowInvalid"),
+    ("n-02-lr-action-nan", "new", "02_bed.py", lr_data(_nan_first_action), [*LR, "--out", "b.npz", *FAST_BED],
+     "lr/data: action has 1 NaN/Inf value"),
+    ("n-05-lr-index-duplicate", "new", "05_train_policy.py", lr_data(_dup_index),
+     [*LR, "--mask", "mask.npz", *FAST_POLICY, "--out", "p.pt"], "lr/data: the frames' index is not 0"),
+    ("n-04-lr-episode-length-lie", "new", "04_score.py", lr_data(_length_lie, "meta/episodes"), [*LR_SCORE, *M2],
+     "episode 2: dataset_to_index - dataset_from_index is not its length"),
+    ("n-04-lr-export-inside-input", "new", "04_score.py", nothing, [*LR_SCORE, *M2, "--export", "lr/cur"],
+     "--export lr/cur lies inside the input lr"),
+    ("n-04-lr-export-hdf5", "new", "04_score.py", nothing, [*LR_SCORE, *M2, "--export", "cur.hdf5"],
+     "the curated copy of the LeRobot folder lr is a LeRobot folder"),
+    ("n-04-lr-export-exists", "new", "04_score.py", lambda ws: sub(ws, "cur"), [*LR_SCORE, *M2, "--export", "cur"],
+     "--export cur exists: give a new folder"),
+    ("n-04-lr-export-no-video-column", "new", "04_score.py", lr_data(_no_video_column, "meta/episodes"),
+     [*LR_SCORE, *M2, "--export", "cur"], "lacks the column videos/observation.images.agentview/from_timestamp"),
+    ("n-04-lr-export-nan-timestamp", "new", "04_score.py", lr_data(_nan_timestamp), [*LR_SCORE, *M2, "--export", "cur"],
+     "lr/data: timestamp has 1 NaN/Inf values"),
     # (issue #50, a third round: npz headers, rows, links, report and checkpoint fields; each message as measured)
     ("n-05-mask-huge-header", "new", "05_train_policy.py", npz_huge_header("mask.npz", "step_weight"),
      [*TRAIN, "--out", "p.pt"], "step_weight declares shape (1000000, 1000000)"),
@@ -810,11 +894,14 @@ ISSUE_50 = {
         "n-05-actions-zero-width", "n-02-actions-is-group", "n-03-next-obs-is-dataset", "n-04-datagen-info-is-dataset",
         "n-05-demo-is-dataset", "n-02-signal-is-group", "n-04-demo-level-link", "n-03-huge-actions",
         "n-05-mask-huge-header", "n-04-bed-huge-header", "n-04-seg-huge-header", "n-04-bed-z-zero-width",
-        "n-05-obs-rows-short", "n-02-states-is-group", "n-05-next-obs-external-link"],
+        "n-05-obs-rows-short", "n-02-states-is-group", "n-05-next-obs-external-link",
+        "n-02-lr-codebase-v21", "n-03-lr-features-list", "n-05-lr-total-frames-huge", "n-04-lr-data-junk",
+        "n-02-lr-action-nan", "n-05-lr-index-duplicate", "n-04-lr-episode-length-lie"],
     "the export writes first and checks last": [
         "n-04-export-nan-states", "n-04-export-soft-link", "n-04-export-beta-nan", "n-04-export-inf-rewards",
         "n-04-export-beta-above-1", "n-04-export-beta-short", "n-04-export-nan-next-obs", "n-04-export-huge-extra",
-        "n-04-export-compound-dataset"],
+        "n-04-export-compound-dataset", "n-04-lr-export-inside-input", "n-04-lr-export-hdf5", "n-04-lr-export-exists",
+        "n-04-lr-export-no-video-column", "n-04-lr-export-nan-timestamp"],
     "reports trust their JSON": [
         "n-04-summarize-ci-string", "n-04-summarize-scoring-number", "n-04-summarize-deep-json",
         "n-06-summarize-deep-json", "n-06-lc-denoiser-list", "n-04-summarize-ci-one-value", "n-04-summarize-ci-above-1",

@@ -202,3 +202,16 @@ def test_make_rebuilds_a_file_that_another_run_wrote_under_its_name(tmp_path):
                          capture_output=True, text=True)
     assert "./data/segments.npz: other bytes than make wrote there" in out.stdout + out.stderr
     assert os.stat(theirs).st_mtime == 0 and os.stat(mine).st_mtime > 0
+
+
+def test_a_run_on_other_data_gets_its_own_figures_folder():
+    """The default run's figures/ is never the default of a run whose output lies outside data/ (issue #49's rule:
+    no run writes over another's result; found running 04 on a LeRobot folder, issue #51)."""
+    from gib.names import figures_folder
+
+    assert figures_folder("figures", "figures", "mask_gib", "mask_gib", "data/mask_gib.npz") == "figures"
+    assert figures_folder("figures", "figures", "mask_gib_rho40", "mask_gib", "data/mask_gib_rho40.npz") == \
+        "figures/mask_gib_rho40"
+    assert figures_folder("figures", "figures", "mask_gib", "mask_gib", "my/mask_gib.npz") == "my/figures"
+    assert figures_folder("figures", "figures", "bed_m5", "bed", "lr/bed_m5.npz") == "lr/figures/bed_m5"
+    assert figures_folder("figures", "mine", "mask_gib", "mask_gib", "my/mask_gib.npz") == "mine"   # given: kept
