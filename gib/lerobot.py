@@ -197,6 +197,20 @@ def _stats(a: np.ndarray) -> dict:
     return {k: v.tolist() for k, v in out.items()}
 
 
+def _aggregate(parts: list) -> dict:
+    """Stats of a union from each part's stats, count-weighted, as LeRobot aggregates its episodes' stats
+    (lerobot.datasets.compute_stats.aggregate_feature_stats): pooled mean and variance, min of mins, max of
+    maxes, quantiles count-weighted."""
+    n = np.array([float(np.asarray(q["count"]).reshape(-1)[0]) for q in parts])
+    arr = {k: np.stack([np.asarray(q[k], np.float64) for q in parts]) for k in parts[0] if k != "count"}
+    w = n.reshape((-1,) + (1,) * (arr["mean"].ndim - 1))
+    mean = (arr["mean"] * w).sum(0) / n.sum()
+    var = ((arr["std"] ** 2 + (arr["mean"] - mean) ** 2) * w).sum(0) / n.sum()
+    out = dict(min=arr["min"].min(0), max=arr["max"].max(0), mean=mean, std=np.sqrt(var), count=np.array([int(n.sum())]))
+    out.update({k: (v * w).sum(0) / n.sum() for k, v in arr.items() if k.startswith("q")})
+    return {k: v.tolist() for k, v in out.items()}
+
+
 def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, scores=None, subtask_names=()) -> dict:
     """Write the curated copy of the LeRobot folder src to the folder dst, atomically (a temporary folder beside
     it, then a rename). Each maximal run of kept frames of a source episode becomes an episode: its frames copied
@@ -236,8 +250,9 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
                    "data/file_index": 0, "dataset_from_index": n, "dataset_to_index": n + b - a,
                    "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
                    "gib_source_episode": ep["episode_index"], "gib_source_from_frame": a, "gib_source_to_frame": b}
-            for v in videos:   # the same video file; this episode's part of it
+            for v in videos:   # the same video file; this episode's part of it; its stats: the source episode's
                 t0 = ep[f"videos/{v}/from_timestamp"]
+                rec.update({k: x for k, x in ep.items() if k.startswith(f"stats/{v}/")})
                 rec.update({f"videos/{v}/chunk_index": ep[f"videos/{v}/chunk_index"],
                             f"videos/{v}/file_index": ep[f"videos/{v}/file_index"],
                             f"videos/{v}/from_timestamp": t0 + a / fps, f"videos/{v}/to_timestamp": t0 + b / fps})
@@ -256,13 +271,29 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
         arr = pa.array(v)
         out = out.set_column(out.schema.get_field_index(k), k, arr) if k in out.column_names else out.append_column(k, arr)
     features = {**info["features"], "beta": {"dtype": "float32", "shape": [1], "names": None}}
+    # stats.json, as LeRobot keeps it: the aggregate of every episode's stats (meta/episodes' stats/* columns).
+    # Numeric features: exact, per episode and in all. Videos (GiB decodes no frame): each episode carries its
+    # source episode's stats, count-weighted by its kept frames; without them, the source's stats.json.
     src_stats = json.loads((src / "meta" / "stats.json").read_text()) if (src / "meta" / "stats.json").is_file() else {}
-    stats = {k: src_stats[k] for k in videos if k in src_stats}   # the videos are the source's: their stats too
+    stats = {}
     for k, f in features.items():
         if f["dtype"] not in ("video", "image") and k in out.column_names:
             c = out.column(k).combine_chunks()
-            flat = np.asarray(c.flatten() if pa.types.is_fixed_size_list(c.type) else c, np.float64)
-            stats[k] = _stats(flat.reshape(len(out), -1))
+            flat = np.asarray(c.flatten() if pa.types.is_fixed_size_list(c.type) else c, np.float64).reshape(len(out), -1)
+            stats[k] = _stats(flat)
+            for e in new_eps:
+                a, b = e["dataset_from_index"], e["dataset_to_index"]
+                e.update({f"stats/{k}/{q}": x for q, x in _stats(flat[a:b]).items()})
+    for v in videos:
+        names_v = [q for q in ("min", "max", "mean", "std", "count") if f"stats/{v}/{q}" in new_eps[0]]
+        if len(names_v) == 5:
+            parts = [{k.split("/")[-1]: x for k, x in e.items() if k.startswith(f"stats/{v}/")} for e in new_eps]
+            for part, e in zip(parts, new_eps):
+                part["count"] = [e["length"]]
+                e[f"stats/{v}/count"] = [e["length"]]
+            stats[v] = _aggregate(parts)
+        elif v in src_stats:
+            stats[v] = src_stats[v]
     new_info = {**info, "features": features, "total_episodes": len(new_eps), "total_frames": n,
                 "splits": {"train": f"0:{len(new_eps)}"}}
     size = sum(p.stat().st_size for p in src.rglob("*") if p.is_file())

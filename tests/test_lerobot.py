@@ -182,3 +182,56 @@ def test_02_to_05_run_on_a_lerobot_folder_and_04_exports_one(stage, pair, tmp_pa
     pol = stage("05_train_policy")
     pol.main(train_args(stage, lr, tmp_path / "out_lr" / "mask_gib.npz", tmp_path / "pol.pt"))
     assert (tmp_path / "pol.pt").is_file() and checksums(lr) == before
+
+
+def test_frames_split_over_several_parquet_files_read_the_same(pair):
+    """LeRobot starts a new data file past data_files_size_in_mb: the frames of all files, in index order."""
+    lr = pair[1]
+    before = io.load_demos(lr)
+    f = lr / "data" / "chunk-000" / "file-000.parquet"
+    t = pq.read_table(f)
+    half = len(t) // 2
+    pq.write_table(t.slice(half), lr / "data" / "chunk-001" / "file-000.parquet") if (
+        lr / "data" / "chunk-001").mkdir() is None else None
+    pq.write_table(t.slice(0, half), f)
+    after = io.load_demos(lr)
+    assert all(np.array_equal(a["actions"], b["actions"]) for a, b in zip(before["demos"], after["demos"]))
+
+
+def test_stats_aggregate_as_lerobot_does():
+    """Pooled from two parts, mean, std, min, max and count are those of the whole (a hand check of the
+    parallel-variance formula LeRobot's aggregate_feature_stats uses)."""
+    from gib.lerobot import _aggregate, _stats
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(7, 3)), rng.normal(2, 3, size=(20, 3))
+    agg, whole = _aggregate([_stats(a), _stats(b)]), _stats(np.concatenate([a, b]))
+    for k in ("mean", "std", "min", "max", "count"):
+        assert np.allclose(agg[k], whole[k]), k
+
+
+def test_the_export_stats_are_the_aggregate_of_its_episodes(pair, tmp_path):
+    from gib.export import export_curated
+
+    lr = pair[1]
+    f = lr / "meta" / "episodes" / "chunk-000" / "file-000.parquet"   # per-episode video stats, as LeRobot writes
+    t = pq.read_table(f)
+    v = "stats/observation.images.agentview"
+    for q, val in (("min", 0.0), ("max", 1.0), ("mean", 0.5), ("std", 0.1)):
+        vals = [[[[val + 0.1 * e]]] * 3 for e in range(len(t))]
+        t = t.append_column(f"{v}/{q}", pa.array(vals))
+    t = t.append_column(f"{v}/count", pa.array([[n] for n in t.column("length").to_pylist()]))
+    pq.write_table(t, f)
+    D = io.load_demos(lr)
+    ends = np.cumsum([len(d["actions"]) for d in D["demos"]])
+    w = np.ones(ends[-1], np.float32)
+    w[:ends[0]] = 0                                   # episode 0 removed
+    export_curated(lr, tmp_path / "cur", D["demo_names"], w, ends, "t")
+    stats = json.loads((tmp_path / "cur" / "meta" / "stats.json").read_text())
+    eps = pq.read_table(tmp_path / "cur" / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    n = [e["length"] for e in eps]
+    assert np.isclose(stats["observation.images.agentview"]["mean"][0][0][0],
+                      sum(k * (0.5 + 0.1 * (i + 1)) for i, k in enumerate(n)) / sum(n))   # episodes 1-4, weighted
+    act = np.concatenate([d["actions"] for d in D["demos"][1:]])
+    assert np.allclose(stats["action"]["mean"], act.mean(0)) and stats["action"]["count"] == [len(act)]
+    assert np.allclose(eps[0]["stats/action/mean"], D["demos"][1]["actions"].mean(0))
