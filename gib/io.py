@@ -390,6 +390,8 @@ def atomic_path(path, need_bytes: int = 0, folder: bool = False):
     try:
         yield Path(tmp)
         os.chmod(tmp, (0o777 if folder else 0o666) & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
+        if folder and (p.exists() or p.is_symlink()):   # appeared while this ran: never replace a folder
+            raise UserError(f"{p} appeared while it was being written: nothing was replaced; rerun with a new path")
         os.replace(tmp, p)
     except BaseException as e:
         with contextlib.suppress(FileNotFoundError):

@@ -104,18 +104,26 @@ def feature_layout(info) -> dict:
 
 def _table(files, columns, where):
     pq = _pq()
-    try:
-        tables = [pq.read_table(f, columns=columns) for f in files]
-    except Exception as e:   # not parquet, or a column missing
-        raise UserError(f"{where} cannot be read ({e.__class__.__name__}: {str(e)[:80]}): {FIX}") from None
     import pyarrow as pa
 
-    return pa.concat_tables(tables) if tables else None
+    try:
+        tables = [pq.read_table(f, columns=columns) for f in files]
+        return pa.concat_tables(tables) if tables else None
+    except Exception as e:   # not parquet, a column missing, files of different schemas
+        raise UserError(f"{where} cannot be read ({e.__class__.__name__}: {' '.join(str(e).split())[:80]}): "
+                        f"{FIX}") from None
 
 
 def _column(table, name, width, where):
     """A parquet column as a float32 (frames, width) array: a fixed-size list per frame (LeRobot's vectors)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
     col = table.column(name).combine_chunks()
+    if pa.types.is_list(col.type) or pa.types.is_large_list(col.type):   # a list per frame: each of the width
+        n = pc.list_value_length(col).to_numpy(zero_copy_only=False)
+        if col.null_count or not np.all(n == width):
+            raise UserError(f"{where}: {name} has frames of other lengths than its width {width}: {FIX}")
     try:
         flat = np.asarray(col.flatten() if hasattr(col, "flatten") else col, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -151,6 +159,9 @@ def load_demos(path, obs_keys=None) -> dict:
     rows = sorted((check(EPISODE, r, f"{p}/meta/episodes", sep=": ") for r in eps.to_pylist()),
                   key=lambda r: r["episode_index"])
     n_frames = info["total_frames"]
+    idx = [r["episode_index"] for r in rows]
+    if len(set(idx)) != len(idx):
+        raise UserError(f"{p}/meta/episodes lists episode {next(i for i in idx if idx.count(i) > 1)} twice: {FIX}")
     if len(rows) != info["total_episodes"] or sum(r["length"] for r in rows) != n_frames:
         raise UserError(f"{p}: meta/episodes lists {len(rows)} episodes of {sum(r['length'] for r in rows)} frames, "
                         f"meta/info.json {info['total_episodes']} of {n_frames}: {FIX}")
@@ -229,8 +240,10 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
 
     src, dst = Path(src), Path(dst)
     info = read_info(src)
+    raw_info = json.loads((src / "meta" / "info.json").read_text())   # as LeRobot wrote it (fps an int)
     fps = float(info["fps"])
     videos = [k for k, f in info["features"].items() if f["dtype"] == "video"]
+    pictures = [k for k, f in info["features"].items() if f["dtype"] in ("video", "image")]
     data = _table(sorted((src / "data").glob("chunk-*/file-*.parquet")), None, f"{src}/data")
     data = data.take(np.argsort(np.asarray(data.column("index").to_numpy()), kind="stable"))
     eps = {r["episode_index"]: r for r in _table(sorted((src / "meta" / "episodes").glob("chunk-*/file-*.parquet")),
@@ -250,9 +263,10 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
                    "data/file_index": 0, "dataset_from_index": n, "dataset_to_index": n + b - a,
                    "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
                    "gib_source_episode": ep["episode_index"], "gib_source_from_frame": a, "gib_source_to_frame": b}
-            for v in videos:   # the same video file; this episode's part of it; its stats: the source episode's
-                t0 = ep[f"videos/{v}/from_timestamp"]
+            for v in pictures:   # their stats: the source episode's (GiB decodes no frame)
                 rec.update({k: x for k, x in ep.items() if k.startswith(f"stats/{v}/")})
+            for v in videos:   # the same video file; this episode's part of it
+                t0 = ep[f"videos/{v}/from_timestamp"]
                 rec.update({f"videos/{v}/chunk_index": ep[f"videos/{v}/chunk_index"],
                             f"videos/{v}/file_index": ep[f"videos/{v}/file_index"],
                             f"videos/{v}/from_timestamp": t0 + a / fps, f"videos/{v}/to_timestamp": t0 + b / fps})
@@ -266,7 +280,8 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
     cols = {"episode_index": np.concatenate([np.full(L, e) for _, L, e, *_ in rows]).astype(np.int64),
             "frame_index": frame.astype(np.int64), "index": np.arange(n, dtype=np.int64),
             "timestamp": (frame / fps).astype(np.float32),
-            "beta": np.concatenate([wk for *_, wk in rows]).astype(np.float32)}
+            "beta": np.concatenate([wk for *_, wk in rows]).astype(np.float32)
+            * (np.asarray(out.column("beta").to_numpy(), np.float32) if "beta" in out.column_names else 1)}
     for k, v in cols.items():
         arr = pa.array(v)
         out = out.set_column(out.schema.get_field_index(k), k, arr) if k in out.column_names else out.append_column(k, arr)
@@ -274,17 +289,21 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
     # stats.json, as LeRobot keeps it: the aggregate of every episode's stats (meta/episodes' stats/* columns).
     # Numeric features: exact, per episode and in all. Videos (GiB decodes no frame): each episode carries its
     # source episode's stats, count-weighted by its kept frames; without them, the source's stats.json.
-    src_stats = json.loads((src / "meta" / "stats.json").read_text()) if (src / "meta" / "stats.json").is_file() else {}
+    src_stats = _source_stats(src)
     stats = {}
     for k, f in features.items():
-        if f["dtype"] not in ("video", "image") and k in out.column_names:
-            c = out.column(k).combine_chunks()
-            flat = np.asarray(c.flatten() if pa.types.is_fixed_size_list(c.type) else c, np.float64).reshape(len(out), -1)
+        c = out.column(k).combine_chunks() if k in out.column_names else None
+        while c is not None and (pa.types.is_list(c.type) or pa.types.is_fixed_size_list(c.type)
+                                 or pa.types.is_large_list(c.type)):
+            c = c.flatten()
+        if c is not None and f["dtype"] not in ("video", "image") and (pa.types.is_integer(c.type) or
+                                                                       pa.types.is_floating(c.type) or pa.types.is_boolean(c.type)):
+            flat = np.asarray(c, np.float64).reshape(len(out), -1)
             stats[k] = _stats(flat)
             for e in new_eps:
                 a, b = e["dataset_from_index"], e["dataset_to_index"]
                 e.update({f"stats/{k}/{q}": x for q, x in _stats(flat[a:b]).items()})
-    for v in videos:
+    for v in pictures:
         names_v = [q for q in ("min", "max", "mean", "std", "count") if f"stats/{v}/{q}" in new_eps[0]]
         if len(names_v) == 5:
             parts = [{k.split("/")[-1]: x for k, x in e.items() if k.startswith(f"stats/{v}/")} for e in new_eps]
@@ -294,7 +313,7 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
             stats[v] = _aggregate(parts)
         elif v in src_stats:
             stats[v] = src_stats[v]
-    new_info = {**info, "features": features, "total_episodes": len(new_eps), "total_frames": n,
+    new_info = {**raw_info, "features": {**raw_info["features"], "beta": features["beta"]}, "total_episodes": len(new_eps), "total_frames": n,
                 "splits": {"train": f"0:{len(new_eps)}"}}
     size = sum(p.stat().st_size for p in src.rglob("*") if p.is_file())
     with atomic_path(dst, size, folder=True) as tmp:
@@ -312,6 +331,17 @@ def export_lerobot(src, dst, names, step_weight, ends, mask_label, beta=None, sc
                                                    mask_label))
     return dict(episodes=len(new_eps), from_episodes=len({e["gib_source_episode"] for e in new_eps}), frames=n,
                 removed_whole=removed_whole)
+
+
+def _source_stats(src) -> dict:
+    f = Path(src) / "meta" / "stats.json"
+    if not f.is_file():
+        return {}
+    try:
+        r = json.loads(read_text(f, "LeRobot's meta/stats.json", FIX))
+    except (ValueError, RecursionError) as e:
+        raise UserError(f"{f} is not JSON ({e.__class__.__name__}): {FIX}") from None
+    return r if isinstance(r, dict) else {}
 
 
 def plain_text(text: str) -> str:
@@ -346,14 +376,29 @@ def check_export_source(src, fix) -> None:
     import pyarrow as pa
 
     info = read_info(src)
-    eps = _table(sorted((Path(src) / "meta" / "episodes").glob("chunk-*/file-*.parquet")), None, f"{src}/meta/episodes")
+    src = Path(src)
+    _source_stats(src)
+    eps = _table(sorted((src / "meta" / "episodes").glob("chunk-*/file-*.parquet")), None, f"{src}/meta/episodes")
+    if "tasks" not in eps.column_names:
+        raise UserError(f"--export: {src}/meta/episodes lacks the column tasks: {fix}")
+    links = [q for q in (src / "videos").rglob("*") if q.is_symlink()] if (src / "videos").is_dir() else []
+    if links:
+        raise UserError(f"--export: {links[0]} is a link: the export copies the videos, so store the files themselves")
+    rows = eps.to_pylist()
     for v in [k for k, f in info["features"].items() if f["dtype"] == "video"]:
         for col in ("chunk_index", "file_index", "from_timestamp", "to_timestamp"):
-            name = f"videos/{v}/{col}"
-            if name not in eps.column_names:
-                raise UserError(f"--export: {src}/meta/episodes lacks the column {name}: {fix}")
-            if not np.isfinite(np.asarray(eps.column(name).to_numpy(zero_copy_only=False), np.float64)).all():
-                raise UserError(f"--export: {src}/meta/episodes: {name} is not finite numbers: {fix}")
+            if f"videos/{v}/{col}" not in eps.column_names:
+                raise UserError(f"--export: {src}/meta/episodes lacks the column videos/{v}/{col}: {fix}")
+        for r in rows:   # where LeRobot will decode this episode's frames: a file there, a span of its length
+            c, i, t0, t1 = (r[f"videos/{v}/{col}"] for col in ("chunk_index", "file_index", "from_timestamp", "to_timestamp"))
+            ok = all(isinstance(x, int) and x >= 0 for x in (c, i)) and all(
+                isinstance(x, float) and np.isfinite(x) for x in (t0, t1)) and 0 <= t0 < t1
+            ok = ok and "/" not in v and "\\" not in v and v not in (".", "..")   # a name, never a path
+            path = src / "videos" / v / f"chunk-{c:03d}" / f"file-{i:03d}.mp4" if ok else None   # v3.0's layout
+            if not ok or abs((t1 - t0) * float(info["fps"]) - r["length"]) > 1 or not path.is_file():
+                raise UserError(f"--export: {src}/meta/episodes: episode {r['episode_index']}'s {v} is chunk {c}, file "
+                                f"{i}, [{t0}, {t1}) s: " + ("no such video file" if ok and not path.is_file() else
+                                                            f"not a span of its {r['length']} frames") + f": {fix}")
     data = _table(sorted((Path(src) / "data").glob("chunk-*/file-*.parquet")), None, f"{src}/data")
     for name in data.column_names:
         c = data.column(name).combine_chunks()

@@ -235,3 +235,89 @@ def test_the_export_stats_are_the_aggregate_of_its_episodes(pair, tmp_path):
     act = np.concatenate([d["actions"] for d in D["demos"][1:]])
     assert np.allclose(stats["action"]["mean"], act.mean(0)) and stats["action"]["count"] == [len(act)]
     assert np.allclose(eps[0]["stats/action/mean"], D["demos"][1]["actions"].mean(0))
+
+
+# ---- the second review's cases (each escaped, passed silently or exported a broken folder before) ----
+def _rewrite(lr, where, fn):
+    f = lr / where / "chunk-000" / "file-000.parquet"
+    pq.write_table(fn(pq.read_table(f)), f)
+
+
+def _setcol(t, name, arr):
+    return t.set_column(t.schema.get_field_index(name), name, arr)
+
+
+def test_ragged_or_duplicated_rows_are_refused(pair):
+    lr = pair[1]
+    D = io.load_demos(lr)
+    rows = [list(map(float, r)) for r in np.concatenate([d["actions"] for d in D["demos"]])]
+    rows[0], rows[1] = rows[0][:3], rows[1] + rows[0][3:]          # the same total, one row short, one long
+    _rewrite(lr, "data", lambda t: _setcol(t, "action", pa.array(rows, pa.list_(pa.float32()))))
+    with pytest.raises(UserError, match="action has frames of other lengths than its width 7"):
+        io.load_demos(lr)
+
+
+def test_an_episode_listed_twice_is_refused(pair):
+    lr = pair[1]
+    _rewrite(lr, "meta/episodes", lambda t: pa.Table.from_pylist(t.to_pylist()[:4] + [t.to_pylist()[3]]))
+    with pytest.raises(UserError, match="lists episode 3 twice"):
+        io.load_demos(lr)
+
+
+def test_parquet_files_of_different_schemas_are_one_line(pair):
+    lr = pair[1]
+    t = pq.read_table(lr / "data" / "chunk-000" / "file-000.parquet")
+    pq.write_table(t.slice(0, 100), lr / "data" / "chunk-000" / "file-000.parquet")
+    rest = t.slice(100)
+    pq.write_table(_setcol(rest, "index", pa.array(rest.column("index").to_numpy().astype(np.int32))),
+                   lr / "data" / "chunk-000" / "file-001.parquet")
+    with pytest.raises(UserError, match=r"/data cannot be read \(ArrowInvalid") as e:
+        io.load_demos(lr)
+    assert "\n" not in str(e.value)
+    _rewrite(lr, "meta/episodes", lambda t: t.drop_columns(["length"]))
+    with pytest.raises(UserError) as e:
+        io.load_demos(lr)
+    assert "\n" not in str(e.value)
+
+
+def _export(lr, dst, keep=None):
+    from gib.export import check_export_source, export_curated
+
+    D = io.load_demos(lr)
+    ends = np.cumsum([len(d["actions"]) for d in D["demos"]])
+    w = np.ones(ends[-1], np.float32) if keep is None else keep(ends)
+    check_export_source(lr, [], ends)
+    return export_curated(lr, dst, D["demo_names"], w, ends, "t")
+
+
+@pytest.mark.parametrize("spoil, message", [
+    (lambda lr: _rewrite(lr, "meta/episodes", lambda t: t.drop_columns(["tasks"])), "lacks the column tasks"),
+    (lambda lr: (lr / "meta" / "stats.json").write_text("{bad"), "stats.json is not JSON"),
+    (lambda lr: (lr / "videos" / "observation.images.agentview" / "chunk-000" / "ghost.mp4").symlink_to("/nowhere"),
+     "ghost.mp4 is a link"),
+    (lambda lr: _rewrite(lr, "meta/episodes", lambda t: _setcol(
+        t, "videos/observation.images.agentview/file_index", pa.array([7] * len(t)))), "no such video file"),
+    (lambda lr: _rewrite(lr, "meta/episodes", lambda t: _setcol(
+        t, "videos/observation.images.agentview/from_timestamp", pa.array([-5.0] * len(t)))), "not a span of its"),
+    (lambda lr: [p.unlink() for p in (lr / "videos").rglob("*.mp4")], "no such video file"),
+])
+def test_the_export_refuses_what_lerobot_could_not_read(pair, tmp_path, spoil, message):
+    lr = pair[1]
+    spoil(lr)
+    with pytest.raises(UserError, match=message):
+        _export(lr, tmp_path / "cur")
+    assert not (tmp_path / "cur").exists() and not list(tmp_path.glob(".cur*"))
+
+
+def test_the_export_keeps_list_and_string_columns_fps_and_a_source_beta(pair, tmp_path):
+    lr = pair[1]
+    _rewrite(lr, "data", lambda t: t.append_column("note", pa.array(["x"] * len(t))).append_column(
+        "beta", pa.array(np.full(len(t), 0.5, np.float32))))
+    info = json.loads((lr / "meta" / "info.json").read_text())
+    info["features"]["note"] = {"dtype": "string", "shape": [1], "names": None}
+    (lr / "meta" / "info.json").write_text(json.dumps(info))
+    _export(lr, tmp_path / "cur")
+    out = json.loads((tmp_path / "cur" / "meta" / "info.json").read_text())
+    assert out["fps"] == 20 and isinstance(out["fps"], int)   # LeRobot's writer needs an int (Fraction(1, fps))
+    data = pq.read_table(tmp_path / "cur" / "data" / "chunk-000" / "file-000.parquet")
+    assert np.allclose(data.column("beta").to_numpy(), 0.5) and set(data.column("note").to_pylist()) == {"x"}
