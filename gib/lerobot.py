@@ -365,7 +365,7 @@ def _report(src, names, new_eps, removed_whole, beta, scores, subtask_names, mas
                      f"{', '.join(mine) or 'none (removed whole)'} |")
     if removed_whole:
         lines += ["", "To remove only the whole episodes instead (LeRobot's own tool):", "",
-                  "    lerobot-edit-dataset --repo_id <your/repo> --root <this source folder> "
+                  "    lerobot-edit-dataset --repo_id <your/repo> --root <the source folder> --new_repo_id <your/new_repo> "
                   f"--operation.type delete_episodes --operation.episode_indices \"{removed_whole}\""]
     return "\n".join(lines) + "\n"
 
