@@ -21,6 +21,7 @@ mkdir -p "$OUT"
 [ -d "$OUT/crowd_lerobot" ] || "$LR/bin/python" measurements/lerobot/convert.py --data "$OUT/demos.hdf5" \
   --out "$OUT/crowd_lerobot" 2>&1 | grep "^wrote" | tee "$OUT/convert.log"
 bash measurements/lerobot/same_mask.sh "$OUT" | tee "$OUT/same_mask.log"
+rm -rf "$OUT/curated"   # this script's own export of an earlier run (an export never replaces a folder)
 s=$(date +%s.%N)
 $P 04_score.py --data "$OUT/crowd_lerobot" --bed "$OUT/from_lerobot/bed.npz" --segments "$OUT/from_lerobot/segments.npz" \
   --out "$OUT/mask_export.npz" --figures '' --export "$OUT/curated" | tail -1 | tee "$OUT/export.log"
