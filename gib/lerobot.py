@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from gib.io import UserError
-from gib.schema import MAX_DATASET_BYTES, Field, Schema, check, read_text
+from gib.schema import MAX_DATASET_BYTES, Field, Schema, check, check_value, read_text
 
 FIX = "write it with LeRobot's own writer (a LeRobotDataset v3.0: meta/info.json, meta/episodes/, data/)"
 FRAME_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
@@ -130,10 +130,8 @@ def _column(table, name, width, where):
         raise UserError(f"{where}: {name} is not numbers ({e.__class__.__name__}): {FIX}") from None
     if flat.size != len(table) * width:
         raise UserError(f"{where}: {name} holds {flat.size} values for {len(table)} frames of width {width}: {FIX}")
-    a = flat.reshape(len(table), width)
-    if not np.isfinite(a).all():
-        n = int(a.size - np.isfinite(a).sum())
-        raise UserError(f"{where}: {name} has {n} NaN/Inf value{'s' * (n > 1)}: drop or repair those frames")
+    a = check_value(Field("array", (len(table), width), dtype="f"), flat.reshape(len(table), width),   # finite
+                    f"{where}: {name}", "drop or repair those frames")
     return a.astype(np.float32)
 
 

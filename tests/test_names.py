@@ -31,9 +31,13 @@ def test_collect_names():
     assert collect_out("--image-size", "64", "--obs", "image") == "data/demos_obs-image_image-size64.hdf5"
 
 
-def bed_out(*argv):
-    st = load_stage("02_bed")
+def stage_out(stage, *argv):
+    st = load_stage(stage)
     return st.default_out(st.build_parser().parse_args(list(argv)))
+
+
+def bed_out(*argv):
+    return stage_out("02_bed", *argv)
 
 
 def test_bed_names():
@@ -47,8 +51,7 @@ def test_bed_names():
 
 
 def segments_out(*argv):
-    st = load_stage("03_segment")
-    return st.default_out(st.build_parser().parse_args(list(argv)))
+    return stage_out("03_segment", *argv)
 
 
 def test_segment_names():
