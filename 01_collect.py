@@ -39,6 +39,10 @@ Named data sets (--config):
   expert-rich  40 expert + 30 lay demos from one pool of lay users ("lay"); every lay demo has
                one or two bad subtasks. The expert demos alone are plenty (the paper's Mug-like
                case; the default until the crowd was measured).
+  square-d12   robosuite's NutAssemblySquare (MimicGen's Square, the paper's Table I; issue #48), 40 expert + 30
+               lay demos, each lay demo with one or two bad subtasks (missed_grasp, hesitation in pick; dropped,
+               placed_beside in place), every demo finished; run it with .rs-venv/bin/python (make
+               robosuite-venv). The users are gib/robosuite_tasks.py's.
   multimodal   the crowd, with two good ways to pick (issue #32; the paper's "Multimodal Experiment"):
                each demo comes over the broccoli from its far side (grasp mode a) or its near side
                (mode b), 10 cm out, then descends as usual (gib.demonstrators.GRASP_MODES); half the
@@ -54,6 +58,7 @@ Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"
 Example:
     python 01_collect.py --seed 0 --obs lowdim --out data/demos.hdf5    # the crowd
     python 01_collect.py --config expert-rich --out expert-rich/data/demos.hdf5 --figures figures/expert-rich
+    .rs-venv/bin/python 01_collect.py --config square-d12 --out square/data/demos.hdf5     # robosuite (issue #48)
 """
 
 import argparse
@@ -197,7 +202,7 @@ def crowd_plan(users, n_lay, rng):
 # ----------------------------------------------------------------------------
 # writing
 # ----------------------------------------------------------------------------
-def write_hdf5(path, demos, env_args, users=()):
+def write_hdf5(path, demos, env_args, users=(), subtask_names=SUBTASK_NAMES):
     import h5py
 
     need = sum(np.asarray(d[k]).nbytes for d in demos for k in ("actions", "states", "rewards", "dones")) + sum(
@@ -207,7 +212,7 @@ def write_hdf5(path, demos, env_args, users=()):
             data = f.create_group("data")
             data.attrs["total"] = int(sum(d["T"] for d in demos))
             data.attrs["env_args"] = json.dumps(env_args)
-            data.attrs["subtask_names"] = json.dumps(SUBTASK_NAMES)
+            data.attrs["subtask_names"] = json.dumps(list(subtask_names))
             data.attrs["made_with"] = made_with_json()   # the versions and lock that wrote it (gib/provenance.py)
             if users:  # the crowd's users: their habits and error propensity (absent in the expert-rich set)
                 data.attrs["lay_users"] = json.dumps({u.name: dict(propensity=u.propensity, **vars(u.habits))
@@ -223,6 +228,8 @@ def write_hdf5(path, demos, env_args, users=()):
                 g.attrs["gt_recoveries"] = json.dumps(d["recoveries"])   # [[kind, error step, recovery step]]
                 if d.get("mode"):
                     g.attrs["grasp_mode"] = d["mode"]                      # "a" or "b" (--config multimodal)
+                if d.get("model_file"):
+                    g.attrs["model_file"] = d["model_file"]                # robosuite's MJCF, as robomimic keeps it
                 g.create_dataset("actions", data=d["actions"])
                 g.create_dataset("states", data=d["states"])
                 g.create_dataset("rewards", data=d["rewards"].astype(np.float64))
@@ -261,6 +268,9 @@ CONFIGS = {
     "multimodal": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0, mode_b_share=0.5),
     "multimodal-unbalanced": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0,
                                   mode_b_share=0.25),
+    # issue #48: robosuite's NutAssemblySquare (MimicGen's Square), the paper's D12 counts: 40 expert + 30 lay
+    # demos, every lay demo with one or two bad subtasks (gib/robosuite_tasks.py; needs .rs-venv)
+    "square-d12": dict(task="square", n_expert=40, n_lay=30, lay_users=0, error_rate=None, give_up=None),
 }
 
 
@@ -344,6 +354,32 @@ def default_out(args) -> str:
     return f"data/demos{'_' * bool(tag)}{tag}.hdf5"
 
 
+def collect_square(args):
+    """Square in robosuite (issue #48): the scripted expert and lay users of gib/robosuite_tasks.py."""
+    from gib.robosuite_tasks import SQUARE_SUBTASKS, collect_square as collect, require_robosuite
+
+    require_robosuite()
+    if args.lay_users or args.obs != "lowdim" or args.mode_b_share is not None:
+        raise UserError("--config square-d12 collects low-dim demos from one pool of lay users: leave out "
+                        "--lay-users, --obs image and --mode-b-share")
+    check_paths({}, {"--out": args.out})
+    t0 = time.time()
+    bar = progress_bar(total=args.n_expert + args.n_lay, desc="collecting Square", unit="demo")
+    demos, env_args, tries = collect(args.n_expert, args.n_lay, args.seed, bar)
+    bar.close()
+    write_hdf5(args.out, demos, env_args, subtask_names=SQUARE_SUBTASKS)
+    kinds = Counter(e for d in demos for e in d["errors"] if e)
+    print(f"wrote {args.out}: {len(demos)} Square demos ({args.n_expert} expert, {args.n_lay} lay), "
+          f"{sum(d['T'] for d in demos)} steps in {time.time() - t0:.0f} s; bad subtasks by kind: "
+          + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())))
+    for who, n in (("expert", args.n_expert), ("lay", args.n_lay)):   # kept: succeeded, and each error as labelled
+        T = [d["T"] for d in demos if d["operator"] == who]
+        if T:
+            print(f"{who}: {n} of {tries[who]} episodes kept ({n / tries[who]:.0%}); length {np.mean(T):.0f} +- "
+                  f"{np.std(T):.0f} steps (min {min(T)}, max {max(T)})")
+    return demos
+
+
 def main(args):
     resolve_config(args)
     if args.out is None:
@@ -367,6 +403,8 @@ def main(args):
     check_range("seed", args.seed, 0, 2**32 - 1)
     if args.out and not Path(args.out).is_dir() and Path(args.out).suffix.lower() not in (".hdf5", ".h5"):
         raise UserError(f"--out {args.out}: the demonstrations are a robomimic HDF5 file; end the path in .hdf5")
+    if CONFIGS[args.config].get("task") == "square":
+        return collect_square(args)
     figs = args.figures
     check_paths({}, {"--out": args.out, "--figures collect_paths.png": figs and os.path.join(figs, "collect_paths.png"),
                      "--figures collect_frames.png": figs and os.path.join(figs, "collect_frames.png"),

@@ -1,4 +1,4 @@
-"""Stage 06: roll out a trained policy in the MuJoCo drawer task; the paper's result table.
+"""Stage 06: roll out a trained policy in the env its data names (the drawer, or robosuite); the paper's table.
 
 Paper: "Experiments and Results" -> "Simulation Results" (Table I), "Real-World
 Results" (Table II: success of each subtask and of the full task), "Tuning
@@ -14,6 +14,9 @@ This file evaluates (the paper's evaluation); its three report modes call gib/re
              A subtask counts only in order: pick; place after pick; close after place.
              The full task is the environment's success (pick, place, drawer shut over the
              released broccoli). --video PATH.gif also records episode 0.
+             A policy whose env_args name robosuite (robomimic's type 1: Square, PickPlaceCan) is rolled
+             out in robosuite, with its seeded starts and subtask predicates (gib/robosuite_tasks.py); run
+             it with .rs-venv/bin/python (make robosuite-venv: robosuite needs mujoco 3.3.x).
   (reports: gib/report.py)
   summarize  --summarize results/   -> results/table.md (methods x subtasks, mean +- std over
              seeds, each seed, GiB minus each method with a 95% paired bootstrap interval
@@ -32,6 +35,7 @@ Examples:
     python 06_eval.py                   # evaluate runs/policy_gib_s0.pt: results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 100 --out results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 4 --out /tmp/e.json --video figures/rollout_gib.gif
+    .rs-venv/bin/python 06_eval.py --policy square/runs/policy_gib_s0.pt     # robosuite's Square (issue #48)
     python 06_eval.py --summarize results/
     python 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
     python 06_eval.py --learning-curve lc/results/ --out figures/learning_curve.png
@@ -130,11 +134,19 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
 
 
 def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_frames, bar):
-    from gib.env import DrawerEnv
+    from gib.robosuite_tasks import is_robosuite
 
     cfg = policy.cfg
     names = list(meta.get("subtask_names", SUBTASK_NAMES))
-    envs = [DrawerEnv.from_env_args(meta["env_args"], seed=int(s), obs="lowdim") for s in seeds]
+    drawer = not is_robosuite(meta["env_args"])
+    if drawer:
+        from gib.env import DrawerEnv
+
+        envs = [DrawerEnv.from_env_args(meta["env_args"], seed=int(s), obs="lowdim") for s in seeds]
+    else:   # robosuite: the env the data names (robomimic's env_args type 1), in .rs-venv (gib/robosuite_tasks.py)
+        from gib.robosuite_tasks import make_env
+
+        envs = [make_env(meta["env_args"]) for _ in seeds]
     first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds)]
     dim = flat_obs(first[0], cfg.obs_keys).shape[0]
     if dim != cfg.obs_dim:
@@ -164,11 +176,12 @@ def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_fra
                 o, _, done, info = envs[i].step(chunk[i, h])
                 progress[i].update(info["subtask_signals"])
                 pth = path[i]
-                pth["grip"].append(chunk[i, h][6])
-                pth["eef"].append(o["robot0_eef_pos"][0])
-                pth["obj"].append(o["object"][0])
-                if pth["pick_end"] is None and info["subtask_signals"][names[0]]:
-                    pth["pick_end"] = len(pth["grip"])
+                if drawer:   # the grasp mode is the drawer's (issue #32)
+                    pth["grip"].append(chunk[i, h][6])
+                    pth["eef"].append(o["robot0_eef_pos"][0])
+                    pth["obj"].append(o["object"][0])
+                    if pth["pick_end"] is None and info["subtask_signals"][names[0]]:
+                        pth["pick_end"] = len(pth["grip"])
                 hist[i] = np.roll(hist[i], -1, axis=0)
                 hist[i, -1] = flat_obs(o, cfg.obs_keys)
                 steps[i] += 1
@@ -275,11 +288,19 @@ def evaluate(args):
                         "retrain it") from None
     require_finite([policy, policy.obs_norm.state_dict(), policy.act_norm.state_dict()], str(args.policy),
                    "its weights hold NaN/Inf; retrain it with 05_train_policy.py (nothing was rolled out or written)")
-    if meta.get("env_args", {}).get("env_name") != "GiBDrawer":
-        raise UserError(f"{args.policy} was trained on env {meta.get('env_args', {}).get('env_name')!r}, "
-                        "not the GiBDrawer task of 01_collect.py: only policies trained on its data can be rolled out")
+    from gib.robosuite_tasks import is_robosuite, require_robosuite
+
+    robosuite_env = is_robosuite(meta.get("env_args", {}))
+    if robosuite_env:   # robomimic's env_args type 1: robosuite, an optional extra in its own venv
+        require_robosuite()
+        if args.video:
+            raise UserError("--video records the drawer task only; leave it out for a robosuite policy")
+    elif meta.get("env_args", {}).get("env_name") != "GiBDrawer":
+        raise UserError(f"{args.policy} was trained on env {meta.get('env_args', {}).get('env_name')!r}, which is "
+                        "neither the GiBDrawer task of 01_collect.py nor a robosuite env (env_args type 1): 06 "
+                        "cannot roll it out")
     unknown = [key for key in policy.cfg.obs_keys if key not in LOWDIM_KEYS]
-    if unknown:
+    if unknown and not robosuite_env:
         raise UserError(f"{args.policy}: config.obs_keys names {unknown}, which the GiBDrawer env does not observe "
                         f"(it gives {LOWDIM_KEYS}): retrain it with 05_train_policy.py")
     out = args.out or default_out(args)

@@ -38,7 +38,7 @@ JOBS     ?= $(NPROC)
 # JOBS, and 05's own default (1) builds them by hand (docs/policy_recipe.md)
 THREADS  ?= 1
 
-.PHONY: reproduce test venv lock rho-sweep learning-curve harm headroom foreign lerobot multimodal multimodal-policies figures clean FORCE
+.PHONY: reproduce test venv lock robosuite-venv robosuite-lock table1 rho-sweep learning-curve harm headroom foreign lerobot multimodal multimodal-policies figures clean FORCE
 .DEFAULT_GOAL := reproduce
 
 # make venv installs requirements.lock: every package pinned exactly, so a fresh machine rebuilds the same arrays
@@ -60,7 +60,7 @@ test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
 
 TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py gib/schema.py
-EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py gib/schema.py
+EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py gib/schema.py gib/robosuite_tasks.py
 
 # ---- the data set ----------------------------------------------------------
 # CONFIG names 01's data set (01_collect.py --help): crowd (the default: five lay users, 60 demos, into
@@ -79,7 +79,8 @@ FIG := $(if $(P),figures/$(CONFIG),figures)
 #   BED_M     02 --m                 BED_POOL  the BED seeds pooled besides 0 (02 --pool-seeds, 04 --bed-pool);
 #   SCORING   04 --scoring                     'none': one BED run
 #   RHO_RULE  04 --rho-rule (under RHO=auto)
-ifeq ($(CONFIG),crowd)
+# square-d12 (robosuite's Square, issue #48) keeps the crowd's defaults: what a user runs with no flags
+ifneq ($(filter crowd square-d12,$(CONFIG)),)
 BED_M    ?=
 BED_POOL ?=
 SCORING  ?=
@@ -107,9 +108,22 @@ STALE := $(shell for s in $$(find . -name '*.made' -not -path './.venv/*' -not -
            f=$${s%.made}; if [ -f "$$f" ] && ! sha256sum --status -c "$$s" 2>/dev/null; then touch -d @0 "$$f"; echo "$$f"; fi; done)
 $(if $(STALE),$(info make: $(STALE): other bytes than make wrote there (a run by hand?), so make rebuilds them))
 
+# robosuite's Square (CONFIG=square-d12, make table1) is collected and rolled out in robosuite's venv, and
+# segmented by its subtask signals (03 --source env: MimicGen's annotations, as the paper's simulation used)
+RS_VENV := .rs-venv
+ifeq ($(CONFIG),square-d12)
+SIM_PY    := $(RS_VENV)/bin/python
+SIM_VENV  := $(RS_VENV)/.installed
+SEG_FLAGS := --source env
+else
+SIM_PY    := $(PY)
+SIM_VENV  := $(VENV)/.installed
+SEG_FLAGS :=
+endif
+
 # ---- the pipeline ---------------------------------------------------------
-$(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py | $(VENV)/.installed
-	$(PY) 01_collect.py $(if $(P),--config $(CONFIG)) --out $@ --figures $(FIG)  # seed 0, low-dim
+$(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py gib/robosuite_tasks.py | $(VENV)/.installed $(SIM_VENV)
+	$(SIM_PY) 01_collect.py $(if $(P),--config $(CONFIG)) --out $@ --figures $(FIG)  # seed 0, low-dim
 	$(call STAMP,$@)
 
 # bed_m.txt records BED_M and changes only when it does, so that a new m retrains BED (a new BED_POOL only
@@ -129,7 +143,7 @@ $(P)data/bed.npz $(POOL_FILES) &: $(P)data/demos.hdf5 $(P)data/bed_m.txt 02_bed.
 	$(foreach f,$(P)data/bed.npz $(POOL_FILES),$(call STAMP,$(f));)
 
 $(P)data/segments.npz: $(P)data/demos.hdf5 03_segment.py
-	$(PY) 03_segment.py --data $< --out $@ --figure $(FIG)/segments.png
+	$(PY) 03_segment.py --data $< --out $@ --figure $(FIG)/segments.png $(SEG_FLAGS)
 	$(call STAMP,$@)
 
 SCORE_DEPS := 04_score.py gib/scoring.py gib/score_cli.py gib/schema.py gib/baselines.py gib/s2i.py gib/recovery.py
@@ -144,8 +158,8 @@ $(P)runs/policy_$(1)_s$(2).pt: $(P)data/mask_$(1).npz $(P)data/demos.hdf5 $(TRAI
 	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $(P)data/mask_$(1).npz --seed $(2) \
 	    --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 	$$(call STAMP,$$@)
-$(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS)
-	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+$(P)results/eval_$(1)_s$(2).json: $(P)runs/policy_$(1)_s$(2).pt $(EVAL_DEPS) | $(SIM_VENV)
+	$(SIM_PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 	$$(call STAMP,$$@)
 endef
 $(foreach m,$(METHODS),$(foreach s,$(sort $(SEEDS) $(HARM_SEEDS)),$(eval $(call POLICY_RULES,$(m),$(s)))))
@@ -326,6 +340,31 @@ $(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),$(fo
 learning-curve: $(VENV)/.installed
 	$(MAKE) -j$(JOBS) $(LC_EVALS)
 	$(PY) 06_eval.py --learning-curve $(LC)/results/ --out $(LC_FIGURE) | tee $(LC)/learning_curve.txt
+
+# robosuite's venv (issue #48): robosuite needs mujoco 3.3.x, this project 4.x, so it has a venv and lock of its own,
+# never needed by make test (its sim tests skip without it). robomimic 0.3.0 goes in with --no-deps, for
+# measurements/foreign's check of its SequenceDataset only. make robosuite-lock remakes the lock from requirements.lock.
+robosuite-venv: $(RS_VENV)/.installed
+$(RS_VENV)/.installed: requirements-robosuite.lock
+	test -x $(RS_VENV)/bin/python || $(PYTHON) -m venv $(RS_VENV)
+	$(RS_VENV)/bin/python -m pip install -q -r requirements-robosuite.lock
+	$(RS_VENV)/bin/python -m pip install -q --no-deps robomimic==0.3.0
+	touch $@
+robosuite-lock: requirements.lock
+	rm -rf .rs-lock-venv && $(PYTHON) -m venv .rs-lock-venv
+	grep -v '^#\|^mujoco' requirements.lock > .rs-lock-venv/base.txt
+	.rs-lock-venv/bin/python -m pip install -q -r .rs-lock-venv/base.txt robosuite==1.5.2 mujoco==3.3.0
+	( sed -n 1,3p requirements-robosuite.lock; .rs-lock-venv/bin/python -m pip freeze --exclude-editable ) > requirements-robosuite.lock.tmp
+	mv requirements-robosuite.lock.tmp requirements-robosuite.lock && rm -rf .rs-lock-venv
+
+# ---- Table I on robosuite's Square (issue #48, docs/table1.md) ------------------------------------------
+# make table1: the D12 collection (40 expert + 30 lay demos, seed 0) in square-d12/, every Table I mask, 3 training
+# seeds each, 100 paired robosuite episodes per policy, in JOBS lanes; reuses what is done. 24 policies: about
+# 8 h on 2 cores (one policy 11 TFLOP, 16-20 min beside another; one evaluation ~8 min on a core).
+T1_METHODS ?= all oracle bed lof deminf s2i gib oracle_subtask
+T1_SEEDS   ?= 0 1 2
+table1: $(VENV)/.installed $(RS_VENV)/.installed
+	$(MAKE) reproduce CONFIG=square-d12 METHODS="$(T1_METHODS)" SEEDS="$(T1_SEEDS)"
 
 # GiB on a robosuite-made data set (docs/own_data.md): its own venv (robosuite needs mujoco 3.x), not in CI
 foreign: $(VENV)/.installed

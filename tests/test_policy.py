@@ -30,7 +30,7 @@ def write_mask(h5, path, beta_fn, method="test", scoring=""):
     beta = np.array([beta_fn(d) for d in D["demos"]], np.int8)
     sw = np.concatenate([b[segment_rows(d)].astype(np.float32) for b, d in zip(beta, D["demos"])])
     ends = np.cumsum([len(d["actions"]) for d in D["demos"]])
-    save_npz(path, demo_names=np.array(D["demo_names"]), scores=np.zeros((N, 3)), beta=beta, step_weight=sw,
+    save_npz(path, demo_names=np.array(D["demo_names"]), scores=np.zeros(beta.shape), beta=beta, step_weight=sw,
              episode_ends=ends, d=np.zeros(len(sw)), rho=np.int64((beta == 0).sum()), method=np.array(method),
              scoring=np.array(scoring))
     return sw
