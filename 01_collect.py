@@ -58,7 +58,7 @@ Writes: --out (data/demos.hdf5, robomimic layout; see README "Artifact contract"
 Example:
     python 01_collect.py --seed 0 --obs lowdim --out data/demos.hdf5    # the crowd
     python 01_collect.py --config expert-rich --out expert-rich/data/demos.hdf5 --figures figures/expert-rich
-    .rs-venv/bin/python 01_collect.py --config square-d12 --out square/data/demos.hdf5     # robosuite (issue #48)
+    .rs-venv/bin/python 01_collect.py --config square-d12 --out square-d12/data/demos.hdf5   # robosuite (#48)
 """
 
 import argparse

@@ -35,7 +35,7 @@ Examples:
     python 06_eval.py                   # evaluate runs/policy_gib_s0.pt: results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 100 --out results/eval_gib_s0.json
     python 06_eval.py --policy runs/policy_gib_s0.pt --episodes 4 --out /tmp/e.json --video figures/rollout_gib.gif
-    .rs-venv/bin/python 06_eval.py --policy square/runs/policy_gib_s0.pt     # robosuite's Square (issue #48)
+    .rs-venv/bin/python 06_eval.py --policy square-d12/runs/policy_gib_s0.pt   # robosuite's Square (issue #48)
     python 06_eval.py --summarize results/
     python 06_eval.py --rho-sweep results/rho/ --out figures/rho_sweep.png
     python 06_eval.py --learning-curve lc/results/ --out figures/learning_curve.png
@@ -148,6 +148,10 @@ def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_fra
 
         envs = [make_env(meta["env_args"]) for _ in seeds]
     first = [env.reset(seed=int(s)) for env, s in zip(envs, seeds)]
+    missing = [k for k in cfg.obs_keys if k not in first[0]]
+    if missing:   # a robosuite env observes its own keys (no cameras here)
+        raise UserError(f"the policy reads obs {missing}, which the {meta['env_args'].get('env_name')} env does not give "
+                        f"here (it gives {sorted(first[0])}): retrain it with 05_train_policy.py --obs-keys")
     dim = flat_obs(first[0], cfg.obs_keys).shape[0]
     if dim != cfg.obs_dim:
         raise UserError(f"the policy expects {cfg.obs_dim} observation dims but the environment gives {dim}: "

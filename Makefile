@@ -60,7 +60,7 @@ test: $(VENV)/.installed
 	$(PY) -m pytest -q tests
 
 TRAIN_DEPS := 05_train_policy.py gib/diffusion.py gib/io.py gib/schema.py
-EVAL_DEPS  := 06_eval.py gib/diffusion.py gib/env.py gib/robot.py gib/io.py gib/schema.py gib/robosuite_tasks.py
+EVAL_DEPS   = 06_eval.py gib/diffusion.py gib/io.py gib/schema.py $(SIM_DEPS)
 
 # ---- the data set ----------------------------------------------------------
 # CONFIG names 01's data set (01_collect.py --help): crowd (the default: five lay users, 60 demos, into
@@ -104,7 +104,7 @@ RHO_FLAG   := $(if $(filter-out auto,$(RHO)),--rho $(RHO),$(if $(RHO_RULE),--rho
 # other trees (CONFIG=expert-rich, headroom/...) a hand run with the stages' defaults can. Each make run first
 # gives such a file (its bytes differ from its stamp) the oldest time stamp, so make rebuilds it (issue #49).
 STAMP = sha256sum $(1) > $(1).made
-STALE := $(shell for s in $$(find . -name '*.made' -not -path './.venv/*' -not -path './.git/*' 2>/dev/null); do \
+STALE := $(shell for s in $$(find . -name '*.made' -not -path './.venv/*' -not -path './.rs-venv/*' -not -path './.git/*' 2>/dev/null); do \
            f=$${s%.made}; if [ -f "$$f" ] && ! sha256sum --status -c "$$s" 2>/dev/null; then touch -d @0 "$$f"; echo "$$f"; fi; done)
 $(if $(STALE),$(info make: $(STALE): other bytes than make wrote there (a run by hand?), so make rebuilds them))
 
@@ -114,15 +114,17 @@ RS_VENV := .rs-venv
 ifeq ($(CONFIG),square-d12)
 SIM_PY    := $(RS_VENV)/bin/python
 SIM_VENV  := $(RS_VENV)/.installed
+SIM_DEPS  := gib/robosuite_tasks.py
 SEG_FLAGS := --source env
 else
 SIM_PY    := $(PY)
 SIM_VENV  := $(VENV)/.installed
+SIM_DEPS  := gib/env.py gib/robot.py
 SEG_FLAGS :=
 endif
 
 # ---- the pipeline ---------------------------------------------------------
-$(P)data/demos.hdf5: 01_collect.py gib/env.py gib/robot.py gib/robosuite_tasks.py | $(VENV)/.installed $(SIM_VENV)
+$(P)data/demos.hdf5: 01_collect.py $(SIM_DEPS) | $(VENV)/.installed $(SIM_VENV)
 	$(SIM_PY) 01_collect.py $(if $(P),--config $(CONFIG)) --out $@ --figures $(FIG)  # seed 0, low-dim
 	$(call STAMP,$@)
 
@@ -188,7 +190,7 @@ define RHO_RULES
 $(P)runs/policy_gib_rho$(1)_s$(2).pt: $(P)data/mask_gib_rho$(1).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(P)results/rho/eval_gib_rho$(1)_s$(2).json: $(P)runs/policy_gib_rho$(1)_s$(2).pt $(EVAL_DEPS)
-	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+	$(SIM_PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach r,$(RHOS),$(eval $(call RHO_MASK_RULE,$(r))))
 $(foreach r,$(RHOS),$(foreach s,$(SEEDS),$(eval $(call RHO_RULES,$(r),$(s)))))
@@ -214,7 +216,7 @@ define HARM_RULES
 $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt: $(P)data/harm/mask_oracle_subtask+$(1).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(P)data/demos.hdf5 --mask $$< --seed $(2) --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(P)results/harm/eval_oracle_subtask+$(1)_s$(2).json: $(P)runs/harm/policy_oracle_subtask+$(1)_s$(2).pt $(EVAL_DEPS)
-	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+	$(SIM_PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 define HARM_REF_RULE
 $(P)results/harm/eval_$(1)_s$(2).json: $(P)results/eval_$(1)_s$(2).json
@@ -276,7 +278,7 @@ define HR_POLICY_RULES
 $(1)/runs/policy_$(2)_s$(3).pt: $(1)/data/mask_$(2).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(1)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) $(STEPS_FLAG) $(TRAIN_FLAGS) --out $$@
 $(1)/results/eval_$(2)_s$(3).json: $(1)/runs/policy_$(2)_s$(3).pt $(EVAL_DEPS)
-	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+	$(SIM_PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 $(foreach e,$(HR_EXPERT),$(foreach l,$(HR_LAY),$(foreach r,$(HR_RATE),\
   $(eval $(call HR_DATA_RULES,$(e),$(l),$(r),$(call hr_dir,$(e),$(l),$(r)))))))
@@ -330,7 +332,7 @@ $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt: $(LC)/data/mask_$(2).npz $(TRAIN_DEPS)
 	$(PY) 05_train_policy.py --data $(LC)/data/demos.hdf5 --mask $$< --seed $(3) --threads $(THREADS) \
 	    --denoiser $(1) --steps $(4) $(LC_RECIPE) $(TRAIN_FLAGS) --out $$@
 $(LC)/results/eval_$(1)_$(2)_n$(4)_s$(3).json: $(LC)/runs/$(1)_$(2)_n$(4)_s$(3).pt $(EVAL_DEPS)
-	$(PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
+	$(SIM_PY) 06_eval.py --policy $$< --episodes $(EPISODES) --out $$@
 endef
 LC_EVALS :=
 $(foreach d,$(LC_DENOISERS),$(foreach m,$(LC_MASKS),$(foreach s,$(LC_SEEDS),$(foreach n,$(LC_BUDGETS),\
@@ -352,7 +354,7 @@ $(RS_VENV)/.installed: requirements-robosuite.lock
 	touch $@
 robosuite-lock: requirements.lock
 	rm -rf .rs-lock-venv && $(PYTHON) -m venv .rs-lock-venv
-	grep -v '^#\|^mujoco' requirements.lock > .rs-lock-venv/base.txt
+	grep -v '^#\|^mujoco\|^numpy' requirements.lock > .rs-lock-venv/base.txt   # mink 0.0.5 (robosuite's) needs numpy < 2
 	.rs-lock-venv/bin/python -m pip install -q -r .rs-lock-venv/base.txt robosuite==1.5.2 mujoco==3.3.0
 	( sed -n 1,3p requirements-robosuite.lock; .rs-lock-venv/bin/python -m pip freeze --exclude-editable ) > requirements-robosuite.lock.tmp
 	mv requirements-robosuite.lock.tmp requirements-robosuite.lock && rm -rf .rs-lock-venv

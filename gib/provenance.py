@@ -18,7 +18,9 @@ from importlib import metadata
 from pathlib import Path
 
 LOCK = Path(__file__).resolve().parents[1] / "requirements.lock"
-PACKAGES = ("numpy", "torch", "mujoco", "h5py", "scikit-learn", "scipy", "matplotlib")
+# robosuite's venv (make robosuite-venv, issue #48) has a lock of its own: an artifact made there records that one
+RS_LOCK = LOCK.with_name("requirements-robosuite.lock")
+PACKAGES = ("numpy", "torch", "mujoco", "h5py", "scikit-learn", "scipy", "matplotlib", "robosuite")
 
 
 def lock_digest(path=LOCK) -> str | None:
@@ -38,8 +40,10 @@ def made_with() -> dict:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = None
-    out["lock"] = lock_digest()
-    out["lock_matches"] = out["lock"] is not None and not lock_mismatches()   # this environment is the lock's
+    lock = RS_LOCK if out["robosuite"] is not None else LOCK
+    out["lock_file"] = lock.name
+    out["lock"] = lock_digest(lock)
+    out["lock_matches"] = out["lock"] is not None and not lock_mismatches(lock)   # this environment is the lock's
     return out
 
 

@@ -63,8 +63,9 @@ def on_peg(obj_pos, peg_pos, table_z=TABLE_Z) -> bool:
 
 def square_signals(nut_pos, peg_pos, grasped: bool, hand_dist: float, table_z=TABLE_Z) -> dict:
     """Square's subtasks: pick = the nut held by both finger pads and lifted LIFT over its resting height;
-    place = the nut round the square peg and let go (robosuite's success: on_peg and the hand > 4.2 cm away,
-    1 - tanh(10 d) < 0.6)."""
+    place = robosuite's own success: on_peg, and the hand's site over 4.2 cm from the nut's centre
+    (1 - tanh(10 d) < 0.6). A hand on the handle (5.4 cm out) already meets that, so place can hold before the
+    fingers open, as robosuite's success does."""
     pick = bool(grasped and nut_pos[2] > table_z + 0.01 + LIFT)
     place = on_peg(nut_pos, peg_pos, table_z) and bool(1 - np.tanh(10.0 * hand_dist) < 0.6)
     return dict(pick=pick, place=place)
@@ -90,7 +91,13 @@ class RobosuiteEnv:
         kw = dict(env_args.get("env_kwargs", {}))
         kw.update(has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, ignore_done=True,
                   hard_reset=False)   # low-dim rollouts; no model rebuild per episode
-        self.name, self.env = name, suite.make(name, **kw)
+        try:
+            env = suite.make(name, **kw)
+        except Exception as e:   # e.g. robosuite 1.4's controller_configs, or a keyword 1.5 does not take
+            raise UserError(f"robosuite {suite.__version__} cannot make {name} from the file's env_args.env_kwargs "
+                            f"({e.__class__.__name__}: {str(e).splitlines()[0][:200] if str(e) else ''}): rewrite "
+                            "them for robosuite 1.5 (composite controller_configs), or collect the data with it") from None
+        self.name, self.env = name, env
         self.sim = self.env.sim
         self.gripper = self.env.robots[0].gripper["right"]
         if name == "NutAssemblySquare":
@@ -159,8 +166,9 @@ def make_env(env_args):
 # ----------------------------------------------------------------------------
 SQUARE_SUBTASKS = ["pick", "place"]
 # kind: the subtask it spoils (labelled 0); every error is followed by the user's recovery, so the demo finishes
-# No "askew" kind: robosuite's square peg (half-side 1.6 cm) fits the nut's hole (half-side 2.275 cm) at any yaw
-# (1.6 * sqrt(2) = 2.26 cm), so a nut lowered askew still goes on.
+# No "askew" kind: robosuite's square peg (half-side 1.6 cm) fits the nut's hole (half-side 2.275 cm) up to
+# about 40 degrees of yaw (1.6 * sqrt(2) = 2.26 cm at 45), so a nut lowered 20-35 degrees askew still slid on in 2
+# of 4 scripted tries; only near 45 degrees does it jam.
 SQUARE_ERRORS = {"missed_grasp": 0, "hesitation": 0, "dropped": 1, "placed_beside": 1}
 PEG_TOP = 0.95               # the square peg's top (pegs_arena.xml: centre 0.85, half-height 0.1)
 MAX_DEMO_STEPS = 900
@@ -198,6 +206,7 @@ class SquareUser:
         self.handle = self.sim.model.site_name2id("SquareNut_handle_site")
         self.peg = np.array(self.sim.data.body_xpos[env.env.peg1_body_id])
         self.noise = np.zeros(3)
+        self.checks = {}          # error kind -> whether it happened as labelled (from the sim)
         self.events = []          # [kind, step where it began, step where the recovery began]
         self.rows = None          # filled by run(): the recording
 
@@ -250,9 +259,13 @@ class SquareUser:
     def hesitate(self, grip):
         """Stops and wanders with shaky motion for 1-2 s, then goes on (the drawer's hesitation)."""
         start, centre = len(self.rows["actions"]), self.obs["robot0_eef_pos"].copy()
+        far = 0.0
         for _ in range(int(self.rng.integers(20, 40))):
             self.step(centre + self.rng.normal(0, 0.02, 3), grip, gain=0.6)
+            far = max(far, float(np.linalg.norm(self.obs["robot0_eef_pos"] - centre)))
         self.events.append(["hesitation", start, len(self.rows["actions"])])
+        # as labelled, from the sim: the hand lingered (within 6 cm of where it stopped) and the nut stayed put
+        self.checks["hesitation"] = bool(far < 0.06 and not self.env.grasped() and self.env.obj_pos()[2] < NUT_REST_Z + 0.01)
 
     # -- the subtasks ----------------------------------------------------
     def grasp_point(self):
@@ -333,19 +346,14 @@ class SquareUser:
                     self.checks[kind] = bool(self.env.obj_pos()[2] < NUT_REST_Z + 0.03 and not self.env.grasped())
                 elif kind == "placed_beside":    # let go, and the nut is not round the peg
                     self.checks[kind] = bool(not self.env.grasped() and not on_peg(self.env.obj_pos(), self.peg))
-                else:
-                    self.checks[kind] = True
-                if kind != "hesitation":
-                    self.events.append([kind, start, len(self.rows["actions"])])
-                    self.pick()
-                    self.place()
+                self.events.append([kind, start, len(self.rows["actions"])])
+                self.pick()
+                self.place()
             else:
                 self.place()
             self.hold(-1, 4)
         except StopIteration:
             pass
-        if self.errors.get(0) == "hesitation":
-            self.checks["hesitation"] = any(e[0] == "hesitation" for e in self.events)
         return self.rows, bool(self.success)
 
 
@@ -381,7 +389,7 @@ def collect_square(n_expert, n_lay, seed, bar=None):
                 break
         else:
             raise UserError(f"the scripted {operator} failed 20 episodes in a row: the robosuite install is broken "
-                            "(run the robosuite tests: make test-robosuite)")
+                            "(run its tests: .venv/bin/python -m pytest tests/test_robosuite.py)")
         T = len(rows["actions"])
         good = np.array([0 if j in errors else 1 for j in range(len(SQUARE_SUBTASKS))], np.int64)
         demos.append(dict(

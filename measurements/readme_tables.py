@@ -38,6 +38,9 @@ ROWS = [  # (key, label, folder of its evaluations, file stem)
 DETECT = [("gib", "GiB", V / "detect/detect_gib.json"), ("paper", "the paper's GiB", PAPER / "detect_gib_paper.json"),
           ("lof", "LOF", V / "detect/detect_lof.json"), ("deminf", "DemInf", V / "detect/detect_deminf.json"),
           ("s2i", "S2I", V / "detect/detect_s2i.json"), ("bed", "BED", V / "detect/detect_bed.json")]
+T1 = ROOT / "measurements/table1/d12"   # robosuite's Square, D12 (issue #48, docs/table1.md)
+PAPER_SQUARE = {"all": (0.34, 0.0), "oracle": (0.45, 0.04), "bed": (0.45, 0.04), "deminf": (0.45, 0.04),
+                "s2i": (0.23, 0.02), "lof": (0.37, 0.02), "gib": (0.49, 0.02)}   # the paper's Table I, Square row
 KIND_NAMES = {"dropped": "drop", "missed_grasp": "missed grasp", "placed_outside": "place outside",
               "pushed_object": "pushed object", "partial_close": "partial close", "hesitation": "hesitation"}
 
@@ -133,7 +136,43 @@ def caption() -> str:
             + ".*\n")
 
 
-BLOCKS = {"caption": caption, "glance": glance, "detection": detection}
+def mean_std(r: dict) -> str:
+    if not r:
+        return "–"
+    v = np.array([r[s].mean() for s in sorted(r)])
+    return f"{v.mean():.2f} ± {v.std(ddof=1):.2f}" if len(v) > 1 else f"{v[0]:.2f} (seed {sorted(r)[0]})"
+
+
+def square() -> str:
+    """The paper's Table I layout: a row per task, a column per mask; the drawer's row beside Square's."""
+    cols = [("all", "All data"), ("oracle", "Oracle"), ("bed", "BED"), ("deminf", "DemInf"), ("s2i", "S2I"),
+            ("lof", "LOF"), ("gib", "GiB"), ("oracle_subtask", "ground truth")]
+    sq = {k: runs(T1 / "evals", k) for k, _ in cols}
+    drawer = {k: runs(next(f for key, _, f, _ in ROWS if key == k), k) for k, _ in cols}
+    cell = lambda r: mean_std(r).replace(" (seed 0)", " (s0)")   # noqa: E731
+    lines = ["| task | " + " | ".join(c for _, c in cols) + " |", "|---" * (len(cols) + 1) + "|",
+             "| drawer, crowd (ours) | " + " | ".join(cell(drawer[k]) for k, _ in cols) + " |",
+             "| Square, D12 (ours) | " + " | ".join(cell(sq[k]) for k, _ in cols) + " |",
+             "| Square, D12 (the paper) | " + " | ".join(f"{PAPER_SQUARE[k][0]:.2f} ± {PAPER_SQUARE[k][1]:.2f}"
+                                                      if k in PAPER_SQUARE else "–" for k, _ in cols) + " |"]
+    lc = {}
+    for f in sorted((T1 / "lc").glob("eval_oracle_subtask_n*_s0.json")):
+        r = json.loads(f.read_text())
+        lc[r["train_steps"]] = float(np.mean(r["episode_full_task"]))
+    g = detect(T1 / "detect/detect_gib.json")
+    d = diff(sq["oracle_subtask"], sq["all"])
+    curve = ", ".join(f"{n} steps {v:.2f}" for n, v in sorted(lc.items()))
+    gt_mean = float(np.mean([r.mean() for r in sq["oracle_subtask"].values()]))
+    return ("Table I's analogue (mean ± std over seeds; [Square](docs/table1.md) in robosuite, collection 0, 100 paired "
+            "episodes):\n\n" + "\n".join(lines) + "\n\n"
+            + (f"At 05's recipe curation has no room on Square yet: ground truth − All data {fmt_diff(d)}, the "
+               f"ground truth below the 0.5 bar set before training, so the other masks wait"
+               if gt_mean < 0.5 or d[1] <= 0 else f"Ground truth − All data: {fmt_diff(d)}")
+            + f". Ground truth's learning curve (seed 0): {curve}. GiB's detection: ρ {g['rho']}, AUROC {g['auroc']:.3f} "
+            f"[{g['auroc_ci'][0]:.3f}, {g['auroc_ci'][1]:.3f}].\n")
+
+
+BLOCKS = {"caption": caption, "glance": glance, "detection": detection, "square": square}
 
 
 def render(text: str) -> str:

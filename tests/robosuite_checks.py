@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gib.robosuite_tasks import (NUT_REST_Z, SQUARE_ERRORS, RobosuiteEnv, SquareUser, expert_square_style,
-                                 lay_square_style, square_env_args)
+from gib.robosuite_tasks import (NUT_REST_Z, PEG_TOP, SQUARE_ERRORS, TABLE_Z, RobosuiteEnv, SquareUser,
+                                 expert_square_style, lay_square_style, square_env_args)
 
 tmp, project_python = Path(sys.argv[1]), sys.argv[2]
 env = RobosuiteEnv(square_env_args())
@@ -29,6 +29,10 @@ def put_nut(xyz):
     sim.forward()
     return env.subtask_signals()
 
+
+# 0. the constants are robosuite's
+assert float(env.env.table_offset[2]) == TABLE_Z, env.env.table_offset
+assert abs(float(sim.data.body_xpos[env.env.peg1_body_id][2]) + 0.1 - PEG_TOP) < 1e-9, "the square peg's top"
 
 # 1. hand-set states (the hand stays at its start, > 10 cm away)
 assert put_nut([-0.11, 0.15, NUT_REST_Z]) == dict(pick=False, place=False), "nut on the table"
@@ -51,6 +55,8 @@ for s in range(3):
     r = np.random.default_rng(100 + s)
     rows, success = SquareUser(env, r, expert_square_style(r)).run(100 + s)
     ok.append(success)
+    # place's signal at step t (the state before action t) is robosuite's _check_success after action t - 1
+    assert rows["signals"]["place"][1:] == rows["dones"][:-1], "place's predicate differs from robosuite's success"
 assert sum(ok) >= 2, f"the expert succeeded on {sum(ok)} of 3 seeds"
 print(f"2. expert: {sum(ok)} of 3 seeds succeed")
 

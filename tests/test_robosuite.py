@@ -36,12 +36,19 @@ def has_robosuite():
     ("in the gripper, lifted", [0.0, 0.10, REST + LIFT + 0.005], True, 0.05, True, False),
     ("lifted but not held (falling)", [0.0, 0.10, REST + 0.1], False, 0.2, False, False),
     ("on the peg, let go", [0.235, 0.095, REST], False, 0.06, False, True),
-    ("on the peg, still held", [0.235, 0.095, REST], True, 0.03, False, False),
+    # robosuite's success measures the hand from the nut's centre: a hand still on the handle (5.4 cm out) counts
+    ("on the peg, still held at the handle", [0.235, 0.095, REST], True, 0.054, False, True),
+    ("on the peg, the hand over its centre", [0.235, 0.095, REST], False, 0.03, False, False),
     ("beside the peg, let go", [0.23 - 0.04, 0.10, REST], False, 0.06, False, False),
     ("on top of the peg (not round it)", [0.23, 0.10, 0.96], False, 0.06, False, False),
 ])
 def test_square_predicates_on_hand_set_states(where, nut, grasped, hand, pick, place):
     assert square_signals(np.array(nut), PEG, grasped, hand) == dict(pick=pick, place=place), where
+
+
+def test_the_constants_are_robosuites():
+    # NutAssembly's table_offset (0, 0, 0.82); the square nut's plates are 2 cm thick (square-nut.xml, half 0.01)
+    assert TABLE_Z == 0.82 and REST == pytest.approx(0.83) and LIFT == 0.02
 
 
 def test_on_peg_is_robosuites_rule_and_the_hand_must_leave():
