@@ -161,15 +161,15 @@ def square() -> str:
         lc[r["train_steps"]] = float(np.mean(r["episode_full_task"]))
     g = detect(T1 / "detect/detect_gib.json")
     d = diff(sq["oracle_subtask"], sq["all"])
-    curve = ", ".join(f"{n} steps {v:.2f}" for n, v in sorted(lc.items()))
+    curve = ", ".join(f"{n}: {v:.2f}" for n, v in sorted(lc.items()))
     gt_mean = float(np.mean([r.mean() for r in sq["oracle_subtask"].values()]))
     return ("Table I's analogue (mean ± std over seeds; [Square](docs/table1.md) in robosuite, collection 0, 100 paired "
             "episodes):\n\n" + "\n".join(lines) + "\n\n"
-            + (f"At 05's recipe curation has no room on Square yet: ground truth − All data {fmt_diff(d)}, the "
-               f"ground truth below the 0.5 bar set before training, so the other masks wait"
+            + (f"No room for curation on Square at 05's recipe yet: ground truth − All data {fmt_diff(d)}, ground truth "
+               f"below the 0.5 bar set before training, so the other masks wait"
                if gt_mean < 0.5 or d[1] <= 0 else f"Ground truth − All data: {fmt_diff(d)}")
-            + f". Ground truth's learning curve (seed 0): {curve}. GiB's detection: ρ {g['rho']}, AUROC {g['auroc']:.3f} "
-            f"[{g['auroc_ci'][0]:.3f}, {g['auroc_ci'][1]:.3f}].\n")
+            + f". Ground truth by training steps (seed 0): {curve}. GiB's AUROC {g['auroc']:.3f} "
+            f"[{g['auroc_ci'][0]:.3f}, {g['auroc_ci'][1]:.3f}] (ρ {g['rho']}).\n")
 
 
 BLOCKS = {"caption": caption, "glance": glance, "detection": detection, "square": square}

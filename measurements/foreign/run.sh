@@ -13,13 +13,9 @@ OUT=${1:-data_rs}
 RS=${RS_VENV:-.rs-venv}
 P=.venv/bin/python
 export MUJOCO_GL=${MUJOCO_GL:-egl} MPLBACKEND=Agg
-if [ ! -x "$RS/bin/python" ]; then
-  python3 -m venv "$RS"
-  "$RS/bin/pip" install -q robosuite==1.5.1 h5py
-  "$RS/bin/pip" uninstall -q -y mujoco mujoco-core mujoco-studio mujoco-studio-wasm mink || true
-  "$RS/bin/pip" install -q mujoco==3.3.0 torch==2.13.0
-  "$RS/bin/pip" install -q --no-deps robomimic==0.3.0
-fi
+# since issue #48 the venv is make robosuite-venv's (robosuite 1.5.2, requirements-robosuite.lock, robomimic 0.3.0
+# --no-deps); run0/ was made in the earlier one (robosuite 1.5.1, mujoco 3.3.0, torch 2.13.0)
+[ -x "$RS/bin/python" ] || make robosuite-venv RS_VENV="$RS"
 mkdir -p "$OUT"
 [ -f "$OUT/demos.hdf5" ] || "$RS/bin/python" measurements/foreign/make_robosuite.py --out "$OUT" 2>&1 \
   | grep -v "WARNING\|INFO\|DataCollectionWrapper\|Demonstration is" | tee "$OUT/make.log"

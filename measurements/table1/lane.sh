@@ -20,5 +20,5 @@ for job in "$@"; do
       --seed "$s" --threads 1 ${n:+--steps "$n"} --out "$pol" > "$DIR/logs/train_${tag}.log" 2>&1
   [ -f "$ev" ] || .rs-venv/bin/python 06_eval.py --policy "$pol" --episodes "$EPISODES" --threads 1 --out "$ev" \
       > "$DIR/logs/eval_${tag}.log" 2>&1
-  tail -n 1 "$DIR/logs/eval_${tag}.log"
+  tail -n 1 "$DIR/logs/eval_${tag}.log" 2>/dev/null || true
 done
