@@ -156,7 +156,7 @@ def square() -> str:
              "| Square, D12 (the paper) | " + " | ".join(f"{PAPER_SQUARE[k][0]:.2f} ± {PAPER_SQUARE[k][1]:.2f}"
                                                       if k in PAPER_SQUARE else "–" for k, _ in cols) + " |"]
     lc = {}
-    for f in sorted((T1 / "lc").glob("eval_oracle_subtask_n*_s0.json")):
+    for f in sorted((T1 / "learning_curve").glob("eval_oracle_subtask_n*_s0.json")):
         r = json.loads(f.read_text())
         lc[r["train_steps"]] = float(np.mean(r["episode_full_task"]))
     g = detect(T1 / "detect/detect_gib.json")

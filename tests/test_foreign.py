@@ -170,9 +170,9 @@ def test_02_to_05_run_on_a_foreign_file_and_export_its_curated_copy(stage, forei
 
     policy, meta = load_policy(tmp_path / "pol.pt")
     assert policy.cfg.action_dim == 4 and policy.cfg.obs_keys == lowdim_keys(p)[0]
-    # 06 rolls out in the drawer task only: a foreign policy is refused in one line
+    # 06 rolls a robosuite policy (env_args type 1) out in robosuite: without robosuite, one line says how to install it
     ev = stage("06_eval")
-    with pytest.raises(UserError, match="not the GiBDrawer task"):
+    with pytest.raises(UserError, match="make robosuite-venv"):
         ev.main(ev.build_parser().parse_args(["--policy", str(tmp_path / "pol.pt"), "--episodes", "1",
                                               "--out", str(tmp_path / "e.json")]))
 
