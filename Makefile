@@ -362,7 +362,7 @@ robosuite-lock: requirements.lock
 # ---- Table I on robosuite's Square (issue #48, docs/table1.md) ------------------------------------------
 # make table1: the D12 collection (40 expert + 30 lay demos, seed 0) in square-d12/, every Table I mask, 3 training
 # seeds each, 100 paired robosuite episodes per policy, in JOBS lanes; reuses what is done. 24 policies: about
-# 8 h on 2 cores (one policy 11 TFLOP, 16-20 min beside another; one evaluation ~8 min on a core).
+# 5 h on 2 cores (one policy 11 TFLOP, 13-14 min beside another; one evaluation 10-11 min and ~7 GB of memory).
 T1_METHODS ?= all oracle bed lof deminf s2i gib oracle_subtask
 T1_SEEDS   ?= 0 1 2
 table1: $(VENV)/.installed $(RS_VENV)/.installed
