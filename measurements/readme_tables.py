@@ -155,21 +155,25 @@ def square() -> str:
              "| Square, D12 (ours) | " + " | ".join(cell(sq[k]) for k, _ in cols) + " |",
              "| Square, D12 (the paper) | " + " | ".join(f"{PAPER_SQUARE[k][0]:.2f} ± {PAPER_SQUARE[k][1]:.2f}"
                                                       if k in PAPER_SQUARE else "–" for k, _ in cols) + " |"]
-    lc = {}
-    for f in sorted((T1 / "learning_curve").glob("eval_oracle_subtask_n*_s0.json")):
+    lc = {}   # {mask: {steps: (episodes,) outcomes}} of seed 0
+    for f in sorted((T1 / "learning_curve").glob("eval_*_n*_s0.json")):
         r = json.loads(f.read_text())
-        lc[r["train_steps"]] = float(np.mean(r["episode_full_task"]))
+        lc.setdefault(r["mask_method"], {})[r["train_steps"]] = np.asarray(r["episode_full_task"], float)
     g = detect(T1 / "detect/detect_gib.json")
     d = diff(sq["oracle_subtask"], sq["all"])
-    curve = ", ".join(f"{n}: {v:.2f}" for n, v in sorted(lc.items()))
+    curve = lambda m: ", ".join(f"{n}: {v.mean():.2f}" for n, v in sorted(lc.get(m, {}).items()))   # noqa: E731
+    a = lc.get("all", {})
+    g_all = paired_bootstrap_diff(a[max(a)][None], a[min(a)][None]) if len(a) > 1 else None
+    grow = f" ({fmt_diff(g_all)})" + (": 05's recipe is short of Square's plateau" if g_all[1] > 0 else "") if g_all else ""
     gt_mean = float(np.mean([r.mean() for r in sq["oracle_subtask"].values()]))
     return ("Table I's analogue (mean ± std over seeds; [Square](docs/table1.md) in robosuite, collection 0, 100 paired "
             "episodes):\n\n" + "\n".join(lines) + "\n\n"
-            + (f"No room for curation on Square at 05's recipe yet: ground truth − All data {fmt_diff(d)}, ground truth "
-               f"below the 0.5 bar set before training, so the other masks wait"
-               if gt_mean < 0.5 or d[1] <= 0 else f"Ground truth − All data: {fmt_diff(d)}")
-            + f". Ground truth by training steps (seed 0): {curve}. GiB's AUROC {g['auroc']:.3f} "
-            f"[{g['auroc_ci'][0]:.3f}, {g['auroc_ci'][1]:.3f}] (ρ {g['rho']}).\n")
+            + (f"No room for curation yet: ground truth − All data {fmt_diff(d)}, ground truth < 0.5 (the bar set "
+               f"before training), so the other masks wait" if gt_mean < 0.5 or d[1] <= 0
+               else f"Ground truth − All data: {fmt_diff(d)}")
+            + f". By training steps (seed 0), ground truth {curve('oracle_subtask')}; All data {curve('all')}{grow}. "
+            f"GiB's AUROC {g['auroc']:.3f} [{g['auroc_ci'][0]:.3f}, "
+            f"{g['auroc_ci'][1]:.3f}].\n")
 
 
 BLOCKS = {"caption": caption, "glance": glance, "detection": detection, "square": square}
