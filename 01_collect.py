@@ -269,6 +269,7 @@ CONFIGS = {
     "multimodal-unbalanced": dict(n_expert=0, n_lay=60, lay_users=5, error_rate=0.5, give_up=1.0,
                                   mode_b_share=0.25),
     # issue #48: robosuite's NutAssemblySquare (MimicGen's Square), the paper's D12 counts: 40 expert + 30 lay
+    # Deviation: scripted users in robosuite's base task, not MimicGen's human demos (docs/table1.md)
     # demos, every lay demo with one or two bad subtasks (gib/robosuite_tasks.py; needs .rs-venv)
     "square-d12": dict(task="square", n_expert=40, n_lay=30, lay_users=0, error_rate=None, give_up=None),
 }

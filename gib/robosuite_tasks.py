@@ -114,9 +114,9 @@ class RobosuiteEnv:
         samplers = getattr(self.env.placement_initializer, "samplers", {})
         for s in [self.env.placement_initializer, *samplers.values()]:
             s.rng = g                                      # the objects' placement
-        return self._wrap(self.env.reset())
+        return self._observe(self.env.reset())
 
-    def _wrap(self, o):
+    def _observe(self, o):
         o = {k: np.asarray(v, dtype=np.float64) for k, v in o.items()}
         o["object"] = o["object-state"]
         self._obs = o
@@ -141,7 +141,7 @@ class RobosuiteEnv:
 
     def step(self, action):
         o, r, done, _ = self.env.step(np.asarray(action, dtype=np.float64))
-        o = self._wrap(o)
+        o = self._observe(o)
         success = bool(self.env._check_success())
         return o, float(r), bool(done), dict(success=success, subtask_signals=self.subtask_signals())
 
@@ -165,6 +165,7 @@ def make_env(env_args):
 # Square's scripted users (01_collect.py --task square)
 # ----------------------------------------------------------------------------
 SQUARE_SUBTASKS = ["pick", "place"]
+OBS_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robot0_joint_pos", "object")   # the drawer's
 # kind: the subtask it spoils (labelled 0); every error is followed by the user's recovery, so the demo finishes
 # No "askew" kind: robosuite's square peg (half-side 1.6 cm) fits the nut's hole (half-side 2.275 cm) up to
 # about 40 degrees of yaw (1.6 * sqrt(2) = 2.26 cm at 45), so a nut lowered 20-35 degrees askew still slid on in 2
@@ -174,7 +175,7 @@ PEG_TOP = 0.95               # the square peg's top (pegs_arena.xml: centre 0.85
 MAX_DEMO_STEPS = 900
 
 
-def _wrap(a, period=np.pi):
+def _wrap_angle(a, period=np.pi):
     """a to [-period/2, period/2)."""
     return (a + period / 2) % period - period / 2
 
@@ -195,6 +196,12 @@ def lay_square_style(rng):
                 carry=rng.uniform(1.0, 1.12), tol=0.012)
 
 
+class StepLimit(Exception):
+    """A scripted demo reached MAX_DEMO_STEPS."""
+
+
+# Deviation: the paper's Square demos are MimicGen's, by a human expert and lay users; here both are scripted, in
+# robosuite's base NutAssemblySquare, with four labelled error kinds (docs/table1.md).
 class SquareUser:
     """A scripted SpaceMouse user of Square: drives the hand to waypoints (its gain, low-pass noise, pauses),
     grasps the nut's handle across its width, carries it over the square peg with the nut's hole axis aligned,
@@ -207,6 +214,7 @@ class SquareUser:
         self.peg = np.array(self.sim.data.body_xpos[env.env.peg1_body_id])
         self.noise = np.zeros(3)
         self.checks = {}          # error kind -> whether it happened as labelled (from the sim)
+        self.sig = None           # the subtask signals of the current state, once a step has computed them
         self.events = []          # [kind, step where it began, step where the recovery began]
         self.rows = None          # filled by run(): the recording
 
@@ -222,31 +230,33 @@ class SquareUser:
         a[:3] = np.clip((target - o["robot0_eef_pos"]) / 0.05 * (gain or self.s["gain"]) + self.noise, -1, 1)
         a[2] = np.clip(a[2], -zmax, zmax)
         if yaw is not None:
-            a[5] = np.clip(_wrap(yaw - self.finger_yaw()) / 0.5, -1, 1)
+            a[5] = np.clip(_wrap_angle(yaw - self.finger_yaw()) / 0.5, -1, 1)
         a[6] = grip
         self.record(a)
 
     def record(self, a):
         r = self.rows
-        for k in ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robot0_joint_pos", "object"):
+        for k in OBS_KEYS:
             r["obs"][k].append(self.obs[k].astype(np.float32))
-        sig = self.env.subtask_signals()
+        # the signals of the state before this action: the last step's, or (first step) computed here
+        sig = self.sig if self.sig is not None else self.env.subtask_signals()
         for k in SQUARE_SUBTASKS:
             r["signals"][k].append(int(sig[k]))
         r["states"].append(self.env.get_state())
         r["actions"].append(a.astype(np.float32))
         self.obs, rew, _, info = self.env.step(a)
+        self.sig = info["subtask_signals"]
         r["rewards"].append(rew)
         r["dones"].append(int(info["success"]))
         self.success = info["success"]
         if len(r["actions"]) >= MAX_DEMO_STEPS:
-            raise StopIteration
+            raise StepLimit
 
     def go(self, target, grip, yaw=None, tol=None, n=150):
         target = np.asarray(target, float)
         for _ in range(n):
             close = np.linalg.norm(target - self.obs["robot0_eef_pos"]) < (tol or self.s["tol"])
-            if close and (yaw is None or abs(_wrap(yaw - self.finger_yaw())) < 0.05):
+            if close and (yaw is None or abs(_wrap_angle(yaw - self.finger_yaw())) < 0.05):
                 break
             self.step(target, grip, yaw)
         if self.rng.random() < self.s["pause"]:          # a lay user's pause between moves: variety, not an error
@@ -295,13 +305,13 @@ class SquareUser:
             at_top = c + axis * (PEG_TOP - c[2]) / max(axis[2], 0.5)
             tgt = np.r_[self.obs["robot0_eef_pos"][:2] + xy - at_top[:2], z]
             err = tgt - self.obs["robot0_eef_pos"]
-            ok = ok + 1 if np.linalg.norm(err) < tol and abs(_wrap(yaw - self.finger_yaw())) < 0.03 else 0
+            ok = ok + 1 if np.linalg.norm(err) < tol and abs(_wrap_angle(yaw - self.finger_yaw())) < 0.03 else 0
             if ok >= settle:
                 break
             self.step(tgt, 1, yaw, zmax=zmax, gain=1.0, noisy=False)
 
     def place(self, kind=""):
-        yaw = self.finger_yaw() + _wrap(-_yaw(self.obs["SquareNut_quat"]), np.pi / 2)   # the hole square to the peg
+        yaw = self.finger_yaw() + _wrap_angle(-_yaw(self.obs["SquareNut_quat"]), np.pi / 2)   # the hole square to the peg
         eef = self.obs["robot0_eef_pos"]
         self.go(np.r_[eef[:2], self.s["carry"]], 1)
         if kind == "dropped":     # lets go while carrying; watches it fall
@@ -323,10 +333,9 @@ class SquareUser:
 
     def run(self, seed):
         """One demo from env seed `seed`: the recording (robomimic rows, signals) and whether it succeeded."""
-        self.rows = dict(obs={k: [] for k in ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos",
-                                             "robot0_joint_pos", "object")},
-                         signals={k: [] for k in SQUARE_SUBTASKS}, states=[], actions=[], rewards=[], dones=[])
-        self.obs, self.success = self.env.reset(seed), False
+        self.rows = dict(obs={k: [] for k in OBS_KEYS}, signals={k: [] for k in SQUARE_SUBTASKS}, states=[],
+                         actions=[], rewards=[], dones=[])
+        self.obs, self.success, self.sig = self.env.reset(seed), False, None
         self.checks = {}
         try:
             self.hold(-1, 6)                                  # the nut settles on the table
@@ -352,7 +361,7 @@ class SquareUser:
             else:
                 self.place()
             self.hold(-1, 4)
-        except StopIteration:
+        except StepLimit:   # MAX_DEMO_STEPS reached: the demo ends where it is (kept only if it succeeded)
             pass
         return self.rows, bool(self.success)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gib.robosuite_tasks import (NUT_REST_Z, PEG_TOP, SQUARE_ERRORS, TABLE_Z, RobosuiteEnv, SquareUser,
+from gib.robosuite_tasks import (NUT_REST_Z, OBS_KEYS, PEG_TOP, SQUARE_ERRORS, TABLE_Z, RobosuiteEnv, SquareUser,
                                  expert_square_style, lay_square_style, square_env_args)
 
 tmp, project_python = Path(sys.argv[1]), sys.argv[2]
@@ -41,8 +41,7 @@ assert env.env._check_success(), "robosuite's own check: the nut round the peg"
 assert put_nut([0.17, 0.10, NUT_REST_Z]) == dict(pick=False, place=False), "nut beside the peg"
 rng = np.random.default_rng(0)
 u = SquareUser(env, rng, expert_square_style(rng))
-u.rows = dict(obs={k: [] for k in ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos", "robot0_joint_pos",
-                                   "object")}, signals={"pick": [], "place": []}, states=[], actions=[], rewards=[], dones=[])
+u.rows = dict(obs={k: [] for k in OBS_KEYS}, signals={"pick": [], "place": []}, states=[], actions=[], rewards=[], dones=[])
 u.obs = env.reset(3)
 u.hold(-1, 6)
 u.pick()
