@@ -28,14 +28,23 @@ SQUARE_KWARGS = dict(robots="Panda", has_renderer=False, has_offscreen_renderer=
                      use_object_obs=True, reward_shaping=False, control_freq=20, ignore_done=True, hard_reset=False)
 
 
+def _errors_only(record):
+    return record.levelno >= 40      # logging.ERROR
+
+
 def require_robosuite():
     import logging
 
+    # its import-time notes (no private macros file, no robosuite_models, no mink IK: none is used by Square or
+    # PickPlaceCan) and per-env notes about absent controller parts: errors only
+    logger = logging.getLogger("robosuite_logs")
+    if _errors_only not in logger.filters:
+        logger.addFilter(_errors_only)
     try:
         import robosuite  # noqa: F401
     except ImportError:
         raise UserError(INSTALL) from None
-    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)   # its per-env notes about absent controller parts
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
     return robosuite
 
 
@@ -376,6 +385,13 @@ def square_plan(n_lay, rng):
     return plan
 
 
+def user_rng(ep_seed):
+    """The user's generator for the episode whose env start is RobosuiteEnv.reset(ep_seed), as 06 resets: a child of
+    ep_seed's SeedSequence, so a user's style and noise are independent of the start (default_rng(ep_seed) for both
+    drew them from the same bits before this was fixed; docs/table1.md)."""
+    return np.random.default_rng(np.random.SeedSequence(int(ep_seed)).spawn(1)[0])
+
+
 def collect_square(n_expert, n_lay, seed, bar=None):
     """Square demos in 01's record format. An episode is kept when it succeeds and each planned error happened
     as labelled (checked from the sim); otherwise the same user tries again from a new env seed (a robomimic
@@ -390,7 +406,7 @@ def collect_square(n_expert, n_lay, seed, bar=None):
         for attempt in range(20):
             tries[operator] += 1
             ep_seed = int(root.integers(2**31))
-            rng = np.random.default_rng(ep_seed)
+            rng = user_rng(ep_seed)
             style = expert_square_style(rng) if operator == "expert" else lay_square_style(rng)
             user = SquareUser(env, rng, style, errors)
             rows, ok = user.run(ep_seed)

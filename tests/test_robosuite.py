@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from gib.io import UserError
-from gib.robosuite_tasks import INSTALL, LIFT, TABLE_Z, can_signals, is_robosuite, on_peg, square_signals
+from gib.robosuite_tasks import INSTALL, LIFT, TABLE_Z, can_signals, is_robosuite, on_peg, square_signals, user_rng
 
 ROOT = Path(__file__).resolve().parents[1]
 RS_PYTHON = ROOT / ".rs-venv" / "bin" / "python"
@@ -99,3 +99,15 @@ def test_robosuite_sim_checks_in_the_robosuite_venv(tmp_path):
     r = subprocess.run([str(RS_PYTHON), str(ROOT / "tests" / "robosuite_checks.py"), str(tmp_path), sys.executable],
                        capture_output=True, text=True, cwd=ROOT, env=env, timeout=600)
     assert r.returncode == 0 and "all robosuite checks passed" in r.stdout, r.stdout[-3000:] + r.stderr[-3000:]
+
+
+def test_a_users_draws_are_independent_of_the_env_start():
+    """The env's start is default_rng(ep_seed) (RobosuiteEnv.reset); the user's style must not be the same bits.
+    Over 400 episode seeds the first draws of the two generators are uncorrelated (they were identical before)."""
+    seeds = np.random.default_rng(0).integers(2**31, size=400)
+    start = np.array([np.random.default_rng(int(s)).uniform() for s in seeds])
+    user = np.array([user_rng(int(s)).uniform() for s in seeds])
+    assert not np.allclose(start, user)
+    assert abs(np.corrcoef(start, user)[0, 1]) < 0.15      # |r| of independent draws: sd 0.05 at n = 400
+    again = np.array([user_rng(int(s)).uniform() for s in seeds])
+    assert np.array_equal(user, again)                     # and it is still a function of ep_seed alone

@@ -4,11 +4,13 @@
 # episodes in robosuite (.rs-venv). A policy or evaluation already there is kept (a rerun resumes).
 # Usage: bash measurements/table1/lane.sh DIR METHOD:SEED[:STEPS] ...
 #   results: DIR/results/eval_<METHOD>_s<SEED>.json; with STEPS DIR/lc/eval_<METHOD>_n<STEPS>_s<SEED>.json
+#   DATA (DIR/data by default): the folder with demos.hdf5 and the masks (make foreign's data_rs/ for PickPlaceCan)
 set -euo pipefail
 DIR=$1; shift
+DATA=${DATA:-$DIR/data}
 EPISODES=${EPISODES:-100}
 export MUJOCO_GL=${MUJOCO_GL:-egl} MPLBACKEND=Agg
-mkdir -p "$DIR/logs" "$DIR/lc"
+mkdir -p "$DIR/logs" "$DIR/lc" "$DIR/runs" "$DIR/results"
 for job in "$@"; do
   IFS=: read -r m s n <<< "$job"
   if [ -n "$n" ]; then
@@ -16,7 +18,7 @@ for job in "$@"; do
   else
     tag=${m}_s${s}; pol=$DIR/runs/policy_${m}_s${s}.pt; ev=$DIR/results/eval_${m}_s${s}.json
   fi
-  [ -f "$pol" ] || .venv/bin/python 05_train_policy.py --data "$DIR/data/demos.hdf5" --mask "$DIR/data/mask_${m}.npz" \
+  [ -f "$pol" ] || .venv/bin/python 05_train_policy.py --data "$DATA/demos.hdf5" --mask "$DATA/mask_${m}.npz" \
       --seed "$s" --threads 1 ${n:+--steps "$n"} --out "$pol" > "$DIR/logs/train_${tag}.log" 2>&1
   [ -f "$ev" ] || .rs-venv/bin/python 06_eval.py --policy "$pol" --episodes "$EPISODES" --threads 1 --out "$ev" \
       > "$DIR/logs/eval_${tag}.log" 2>&1
