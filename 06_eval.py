@@ -133,11 +133,20 @@ def rollout(policy, meta, seeds, max_steps, device, ddim_steps=None, video_frame
     return tuple(np.concatenate(x) for x in zip(*outs))
 
 
+def subtask_names(meta):
+    """The subtasks 06 checks: the drawer's (or the data's own names), or the robosuite env's predicates."""
+    from gib.robosuite_tasks import is_robosuite, task_subtasks
+
+    if is_robosuite(meta["env_args"]):
+        return task_subtasks(meta["env_args"])
+    return list(meta.get("subtask_names", SUBTASK_NAMES))
+
+
 def _rollout_block(policy, meta, seeds, max_steps, device, ddim_steps, video_frames, bar):
     from gib.robosuite_tasks import is_robosuite
 
     cfg = policy.cfg
-    names = list(meta.get("subtask_names", SUBTASK_NAMES))
+    names = subtask_names(meta)
     drawer = not is_robosuite(meta["env_args"])
     if drawer:
         from gib.env import DrawerEnv
@@ -317,7 +326,7 @@ def evaluate(args):
     sub, full, steps, _, modes = rollout(policy, meta, seeds, max_steps, device, args.ddim_steps, frames,
                                desc=f"eval {meta['mask_method']} s{meta['seed']}")
     wall = time.time() - t0
-    names = list(meta.get("subtask_names", list(SUBTASK_NAMES)))
+    names = subtask_names(meta)
     res = dict(subtask_success=[float(x) for x in sub.mean(0)], full_task_success=float(full.mean()),
                episode_full_task=[int(x) for x in full], episode_subtasks=[[int(x) for x in row] for row in sub],
                episodes=int(args.episodes), seed=int(meta["seed"]), mask_method=str(meta["mask_method"]),

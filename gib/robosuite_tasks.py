@@ -86,6 +86,19 @@ def can_signals(can_pos, grasped: bool, in_bin: bool, hand_dist: float, table_z=
     return dict(pick=bool(grasped and can_pos[2] > table_z + 0.06), place=bool(in_bin and 1 - np.tanh(10.0 * hand_dist) < 0.6))
 
 
+# the subtasks whose predicates RobosuiteEnv.subtask_signals computes, per env: 06 reports these, whatever names
+# (or none: then 05 records the drawer's) the policy's data carried
+TASK_SUBTASKS = {"NutAssemblySquare": ["pick", "place"], "PickPlaceCan": ["pick", "place"]}
+
+
+def task_subtasks(env_args) -> list:
+    name = env_args.get("env_name")
+    if name not in TASK_SUBTASKS:
+        raise UserError(f"robosuite env {name!r}: 06 has subtask predicates for {' and '.join(TASK_SUBTASKS)} "
+                        "only (gib/robosuite_tasks.py)")
+    return list(TASK_SUBTASKS[name])
+
+
 class RobosuiteEnv:
     """A robosuite env behind the drawer env's interface (reset(seed), step -> obs, reward, done, info with
     success and subtask_signals, get_state, close). obs: robosuite's keys plus robomimic's `object`
@@ -94,9 +107,7 @@ class RobosuiteEnv:
     def __init__(self, env_args: dict):
         suite = require_robosuite()
         name = env_args.get("env_name")
-        if name not in ("NutAssemblySquare", "PickPlaceCan"):
-            raise UserError(f"robosuite env {name!r}: 06 has subtask predicates for NutAssemblySquare and "
-                            "PickPlaceCan only (gib/robosuite_tasks.py)")
+        task_subtasks(env_args)
         kw = dict(env_args.get("env_kwargs", {}))
         kw.update(has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, ignore_done=True,
                   hard_reset=False)   # low-dim rollouts; no model rebuild per episode
@@ -162,6 +173,8 @@ class RobosuiteEnv:
 
     def close(self):
         self.env.close()
+
+
 
 
 def make_env(env_args):

@@ -111,3 +111,16 @@ def test_a_users_draws_are_independent_of_the_env_start():
     assert abs(np.corrcoef(start, user)[0, 1]) < 0.15      # |r| of independent draws: sd 0.05 at n = 400
     again = np.array([user_rng(int(s)).uniform() for s in seeds])
     assert np.array_equal(user, again)                     # and it is still a function of ep_seed alone
+
+
+def test_06_reports_the_robosuite_envs_subtasks_whatever_names_the_data_had(stage):
+    """A robosuite file without subtask_names (make foreign's PickPlaceCan) gives 05 the drawer's three names; 06
+    reports the env's two predicates, not a third subtask that no predicate checks."""
+    from gib.io import SUBTASK_NAMES
+
+    s6 = stage("06_eval")
+    can = dict(env_args=dict(env_name="PickPlaceCan", type=1), subtask_names=list(SUBTASK_NAMES))
+    assert s6.subtask_names(can) == ["pick", "place"] and len(SUBTASK_NAMES) == 3
+    assert s6.subtask_names(dict(env_args={"type": "gib_mujoco"})) == list(SUBTASK_NAMES)
+    with pytest.raises(UserError, match="NutAssemblySquare and PickPlaceCan only"):
+        s6.subtask_names(dict(env_args=dict(env_name="Lift", type=1)))
