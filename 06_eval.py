@@ -15,7 +15,7 @@ This file evaluates (the paper's evaluation); its three report modes call gib/re
              The full task is the environment's success (pick, place, drawer shut over the
              released broccoli). --video PATH.gif also records episode 0.
              A policy whose env_args name robosuite (robomimic's type 1: Square, PickPlaceCan) is rolled
-             out in robosuite, with its seeded starts and subtask predicates (gib/robosuite_tasks.py); run
+             out in robosuite, with its seeded starts and its own subtask predicates (gib/robosuite_tasks.py); run
              it with .rs-venv/bin/python (make robosuite-venv: robosuite needs mujoco 3.3.x).
   (reports: gib/report.py)
   summarize  --summarize results/   -> results/table.md (methods x subtasks, mean +- std over
@@ -60,7 +60,8 @@ DEFAULT_POLICY = "runs/policy_gib_s0.pt"   # 05_train_policy.py's default --out
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description="Evaluate a policy in the drawer task, or summarise evaluations.",
+    p = argparse.ArgumentParser(description="Evaluate a policy in the env its data name (the drawer, or robosuite), "
+                                            "or summarise evaluations.",
                                 formatter_class=HelpFormatter)
     p.add_argument("--policy", help=f"checkpoint from 05_train_policy.py (with no mode given: {DEFAULT_POLICY})")
     p.add_argument("--episodes", type=int, default=100, help="number of evaluation episodes")

@@ -97,11 +97,13 @@ def array_fingerprint(path) -> str:
 
 def lock_line(made: list) -> str:
     """One sentence for a report: which lock made its inputs (`made_with` of each, None where absent)."""
-    locks = sorted({str(m.get("lock")) for m in made if isinstance(m, dict) and m.get("lock_matches") is True})
+    # the lock file each was made under: requirements.lock, or .rs-venv's requirements-robosuite.lock (issue #48)
+    locks = sorted({f'{m.get("lock_file") or "requirements.lock"} `{m.get("lock")}`' for m in made
+                    if isinstance(m, dict) and m.get("lock_matches") is True})
     missing = sum(1 for m in made if not (isinstance(m, dict) and m.get("lock_matches") is True))
     if not locks:
         return ("Its inputs record no lock they were made under (made before requirements.lock, outside this "
                 "repository, or in an environment that differs from its pins).")
-    return (f"Its inputs were made under requirements.lock {', '.join(f'`{x}`' for x in locks)}"
+    return (f"Its inputs were made under {', '.join(locks)}"
             + (f"; {missing} of {len(made)} were not" if missing else "")
             + (": more than one build, mixed" if len(locks) > 1 else "") + ".")

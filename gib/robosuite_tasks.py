@@ -44,7 +44,6 @@ def require_robosuite():
         import robosuite  # noqa: F401
     except ImportError:
         raise UserError(INSTALL) from None
-    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
     return robosuite
 
 
@@ -173,8 +172,6 @@ class RobosuiteEnv:
 
     def close(self):
         self.env.close()
-
-
 
 
 def make_env(env_args):

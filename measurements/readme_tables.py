@@ -161,19 +161,24 @@ def square() -> str:
         lc.setdefault(r["mask_method"], {})[r["train_steps"]] = np.asarray(r["episode_full_task"], float)
     g = detect(T1 / "detect/detect_gib.json")
     d = diff(sq["oracle_subtask"], sq["all"])
-    curve = lambda m: ", ".join(f"{n}: {v.mean():.2f}" for n, v in sorted(lc.get(m, {}).items()))   # noqa: E731
-    a = lc.get("all", {})
-    g_all = paired_bootstrap_diff(a[max(a)][None], a[min(a)][None]) if len(a) > 1 else None
-    grow = f" ({fmt_diff(g_all)})" + (": 05's recipe is short of Square's plateau" if g_all[1] > 0 else "") if g_all else ""
-    gt_mean = float(np.mean([r.mean() for r in sq["oracle_subtask"].values()]))
+
+    def curve(m):   # "11900: 0.49, 24000: 0.55 (+0.06 [..])": the largest budget against the smallest, paired
+        c = lc.get(m, {})
+        grow = paired_bootstrap_diff(c[max(c)][None], c[min(c)][None]) if len(c) > 1 else None
+        return ", ".join(f"{n}: {v.mean():.2f}" for n, v in sorted(c.items())) + (f" ({fmt_diff(grow)})" if grow else ""), grow
+    curves = {m: curve(m) for m in ("oracle_subtask", "all") if lc.get(m)}
+    short = any(grow is not None and grow[1] > 0 for _, grow in curves.values())
+    gt_mean = float(np.mean([r.mean() for r in sq["oracle_subtask"].values()])) if sq["oracle_subtask"] else 0.0
+    gate = f"ground truth − All data {fmt_diff(d)}, " if d is not None else ""
+    verdict = (f"No room for curation yet: {gate}ground truth < 0.5 (the bar set before training), so the other masks "
+               "wait" if gt_mean < 0.5 or (d is not None and d[1] <= 0) else f"Ground truth − All data: {fmt_diff(d)}")
+    names = {"oracle_subtask": "ground truth", "all": "All data"}
+    by_steps = "; ".join(f"{names[m]} {c[0]}" for m, c in curves.items())
     return ("Table I's analogue (mean ± std over seeds; [Square](docs/table1.md) in robosuite, collection 0, 100 paired "
-            "episodes):\n\n" + "\n".join(lines) + "\n\n"
-            + (f"No room for curation yet: ground truth − All data {fmt_diff(d)}, ground truth < 0.5 (the bar set "
-               f"before training), so the other masks wait" if gt_mean < 0.5 or d[1] <= 0
-               else f"Ground truth − All data: {fmt_diff(d)}")
-            + f". By training steps (seed 0), ground truth {curve('oracle_subtask')}; All data {curve('all')}{grow}. "
-            f"GiB's AUROC {g['auroc']:.3f} [{g['auroc_ci'][0]:.3f}, "
-            f"{g['auroc_ci'][1]:.3f}].\n")
+            "episodes):\n\n" + "\n".join(lines) + "\n\n" + verdict
+            + (f". By training steps (seed 0), {by_steps}" + (": 05's recipe is short of Square's plateau" if short else "")
+               if by_steps else "")
+            + f". GiB's AUROC {g['auroc']:.3f} [{g['auroc_ci'][0]:.3f}, {g['auroc_ci'][1]:.3f}].\n")
 
 
 BLOCKS = {"caption": caption, "glance": glance, "detection": detection, "square": square}

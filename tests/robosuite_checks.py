@@ -6,6 +6,8 @@ venv has 4.x). Usage: .rs-venv/bin/python tests/robosuite_checks.py TMPDIR PROJE
 3. Each lay error happens as labelled, checked from the sim, and lies in the subtask it is labelled in.
 4. 06 rolls a tiny Square policy out in robosuite: 01 (2 demos) -> an All-data mask -> 05 (3 steps, the project's
    venv) -> 06 --episodes 2 (here).
+5. The collection draws each user from user_rng(ep_seed), not from the start's bits, and a demo's start is
+   RobosuiteEnv.reset(its seed), as 06 resets.
 """
 import json
 import subprocess
@@ -96,4 +98,16 @@ res = json.loads((tmp / "e.json").read_text())
 assert res["episodes"] == 2 and res["subtask_names"] == ["pick", "place"] and len(res["episode_full_task"]) == 2
 assert res["max_steps"] == 24 and res["mean_episode_steps"] == 24.0, "an untrained policy runs to the limit"
 print(f"4. 06 rolled out 2 episodes in robosuite: {res['subtask_success']}, full {res['full_task_success']}")
+
+# 5. the collection's generators: the user from user_rng(ep_seed), the start from reset(ep_seed)
+import gib.robosuite_tasks as rt  # noqa: E402
+
+calls = []
+rt.user_rng = lambda seed, _real=rt.user_rng: calls.append(int(seed)) or _real(seed)
+demos, _, tries = rt.collect_square(1, 0, seed=0)
+assert calls and demos[0]["seed"] == calls[-1] and len(calls) == tries["expert"], (calls, tries)
+start = RobosuiteEnv(square_env_args())
+start.reset(demos[0]["seed"])
+assert np.allclose(start.get_state(), demos[0]["states"][0]), "a demo starts where reset(its seed) starts"
+print(f"5. the user from user_rng, the start from reset(seed): {len(calls)} episode(s)")
 print("all robosuite checks passed")

@@ -79,3 +79,6 @@ def test_lock_line_names_only_environments_that_match_the_lock():
     assert provenance.lock_line([good, good]) == f"Its inputs were made under requirements.lock `{'a' * 16}`."
     assert "1 of 2 were not" in provenance.lock_line([good, {"lock": "a" * 16, "lock_matches": False}])
     assert provenance.lock_line([None, {"lock": "b" * 16}]).startswith("Its inputs record no lock")
+    rs = {"lock": "c" * 16, "lock_matches": True, "lock_file": "requirements-robosuite.lock"}
+    assert provenance.lock_line([good, rs]) == (f"Its inputs were made under requirements-robosuite.lock `{'c' * 16}`, "
+                                                f"requirements.lock `{'a' * 16}`: more than one build, mixed.")

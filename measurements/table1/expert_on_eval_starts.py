@@ -1,6 +1,7 @@
 """The scripted Square expert from 06's evaluation starts (issue #48): can the task be done there within the
 policies' step limit? Runs in .rs-venv. Usage: .rs-venv/bin/python measurements/table1/expert_on_eval_starts.py
-[EPISODES] [STEP_LIMIT]; prints the expert's success within the limit and its episode lengths.
+[EPISODES] [STEP_LIMIT]; prints the expert's success within the limit and its episode lengths. The user draws
+from user_rng(seed), as the collection does since commit d55dce2 (d12_v1's log: default_rng(seed), the start's bits).
 """
 import sys
 import time
@@ -8,14 +9,14 @@ import time
 import numpy as np
 
 sys.path.insert(0, ".")
-from gib.robosuite_tasks import RobosuiteEnv, SquareUser, expert_square_style, square_env_args  # noqa: E402
+from gib.robosuite_tasks import RobosuiteEnv, SquareUser, expert_square_style, square_env_args, user_rng  # noqa: E402
 
-n, limit = (int(sys.argv[1]) if len(sys.argv) > 1 else 100), (int(sys.argv[2]) if len(sys.argv) > 2 else 440)
+n, limit = (int(sys.argv[1]) if len(sys.argv) > 1 else 100), (int(sys.argv[2]) if len(sys.argv) > 2 else 434)
 env = RobosuiteEnv(square_env_args())
 t0, ok, lengths = time.time(), [], []
 for e in range(n):
     seed = 10_000 + e                                        # 06's env seed of episode e (gib: EVAL_SEED_BASE)
-    rng = np.random.default_rng(seed)
+    rng = user_rng(seed)
     rows, success = SquareUser(env, rng, expert_square_style(rng)).run(seed)
     first = int(np.argmax(rows["dones"])) + 1 if any(rows["dones"]) else None   # the step the task was done
     ok.append(first is not None and first <= limit)
