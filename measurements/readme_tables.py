@@ -169,9 +169,10 @@ def square() -> str:
     curves = {m: curve(m) for m in ("oracle_subtask", "all") if lc.get(m)}
     short = any(grow is not None and grow[1] > 0 for _, grow in curves.values())
     gt_mean = float(np.mean([r.mean() for r in sq["oracle_subtask"].values()])) if sq["oracle_subtask"] else 0.0
-    gate = f"ground truth − All data {fmt_diff(d)}, " if d is not None else ""
-    verdict = (f"No room for curation yet: {gate}ground truth < 0.5 (the bar set before training), so the other masks "
-               "wait" if gt_mean < 0.5 or (d is not None and d[1] <= 0) else f"Ground truth − All data: {fmt_diff(d)}")
+    gap = f"Ground truth − All data {fmt_diff(d)}" if d is not None else "All data not rolled out yet"
+    verdict = (f"{gap}; the ground truth is below 0.5 (the bar set before training), so the other masks wait"
+               if gt_mean < 0.5 else f"{gap}: no room for curation, so the other masks wait" if d is None or d[1] <= 0
+               else gap)
     names = {"oracle_subtask": "ground truth", "all": "All data"}
     by_steps = "; ".join(f"{names[m]} {c[0]}" for m, c in curves.items())
     return ("Table I's analogue (mean ± std over seeds; [Square](docs/table1.md) in robosuite, collection 0, 100 paired "
