@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from gib.robosuite_tasks import (NUT_REST_Z, OBS_KEYS, PEG_TOP, SQUARE_ERRORS, TABLE_Z, RobosuiteEnv, SquareUser,
-                                 expert_square_style, lay_square_style, square_env_args)
+                                 expert_square_style, lay_square_style, square_env_args, user_rng)
 
 tmp, project_python = Path(sys.argv[1]), sys.argv[2]
 env = RobosuiteEnv(square_env_args())
@@ -53,7 +53,7 @@ print("1. predicates on hand-set sim states: ok")
 # 2. the expert
 ok = []
 for s in range(3):
-    r = np.random.default_rng(100 + s)
+    r = user_rng(100 + s)                         # as the collection draws its users
     rows, success = SquareUser(env, r, expert_square_style(r)).run(100 + s)
     ok.append(success)
     # place's signal at step t (the state before action t) is robosuite's _check_success after action t - 1
@@ -64,7 +64,7 @@ print(f"2. expert: {sum(ok)} of 3 seeds succeed")
 # 3. each lay error as labelled, in its subtask
 for kind, sub in SQUARE_ERRORS.items():
     for s in range(4):
-        r = np.random.default_rng(200 + s)
+        r = user_rng(200 + s)
         user = SquareUser(env, r, lay_square_style(r), {sub: kind})
         rows, success = user.run(200 + s)
         if success and user.checks.get(kind):
